@@ -530,15 +530,20 @@ def _cubic(S, u):
 
 
 @njit(cache=True, error_model="numpy")
-def _refine1(S, u, tol, max_iter):
+def _refine1(S, u, tol, max_iter, W):
     """Riemannian Newton ascent of P(u) = S(u,u,u) on S³ with backtracking (gradient ascent where the
-    tangent Hessian is not negative definite). Returns (P, residual, iterations); u is updated in place."""
-    g = np.zeros(4)
-    H = np.zeros((4, 4))
-    B = np.zeros((4, 3))
-    Ht = np.zeros((3, 3))
-    gt = np.zeros(3)
-    cand = np.zeros(4)
+    tangent Hessian is not negative definite). Returns (P, residual, iterations); u is updated in place.
+    W (8, 4, 4) is scratch space (no allocation per call: a heap allocation costs as much as an iteration)."""
+    g = W[0, 0]
+    cand = W[0, 1]
+    v = W[0, 2]
+    gt = W[0, 3]
+    dvec = W[1, 0]
+    y = W[1, 1]
+    H = W[2]
+    B = W[3]
+    Ht = W[4]
+    L = W[5]
     P = _cubic(S, u)
     res = 1.0
     it = 0
@@ -573,7 +578,8 @@ def _refine1(S, u, tol, max_iter):
         for e in range(4):
             if e == imax:
                 continue
-            v = np.zeros(4)
+            for i in range(4):
+                v[i] = 0.0
             v[e] = 1.0
             d = u[e]
             for i in range(4):
@@ -605,7 +611,9 @@ def _refine1(S, u, tol, max_iter):
                     s -= mu * B[i, a] * B[i, b]
                 Ht[a, b] = s
         # Cholesky of −Ht: negative definite → Newton step, else gradient step
-        L = np.zeros((3, 3))
+        for a in range(4):
+            for b in range(4):
+                L[a, b] = 0.0
         ok = True
         for a in range(3):
             for b in range(a + 1):
@@ -621,9 +629,10 @@ def _refine1(S, u, tol, max_iter):
                     L[a, b] = s / L[b, b]
             if not ok:
                 break
-        dvec = np.zeros(3)
+        for a in range(4):
+            dvec[a] = 0.0
+            y[a] = 0.0
         if ok:
-            y = np.zeros(3)
             for a in range(3):
                 s = gt[a]
                 for c in range(a):
@@ -668,17 +677,9 @@ def _refine1(S, u, tol, max_iter):
 
 
 @njit(cache=True, error_model="numpy")
-def _maximise_kernel(S, U, M, n_starts, tol, max_iter, cos_sep, restart_ratio, lam, nu, resid):
-    N = S.shape[0]
-    K = U.shape[0]
-    Pk = np.zeros(K)
-    A = np.zeros(K)
-    C = np.zeros(20)
-    u = np.zeros(4)
-    found = np.zeros((8, 4))
-    for n in range(N):
-        Sn = S[n]
-        # monomial coefficients, then P at the design directions
+def _monomial_coeffs(S, C):
+    """C (N, 20) with P(u) = C @ monomials(u) (multiplicity 1, 3 or 6 times S_ijk, i ≤ j ≤ k)."""
+    for n in range(S.shape[0]):
         m = 0
         for i in range(4):
             for j in range(i, 4):
@@ -689,37 +690,86 @@ def _maximise_kernel(S, U, M, n_starts, tol, max_iter, cos_sep, restart_ratio, l
                         mult = 3.0
                     else:
                         mult = 6.0
-                    C[m] = mult * Sn[i, j, k]
+                    C[n, m] = mult * S[n, i, j, k]
                     m += 1
-        for kk in range(K):
-            p = 0.0
-            for m in range(20):
-                p += C[m] * M[m, kk]
-            Pk[kk] = p
-            A[kk] = abs(p)
+
+
+@njit(cache=True, fastmath=True)
+def _max_abs(x):
+    """max |x_k| as a branch-free (vectorised) reduction; x is finite here (P at unit directions)."""
+    mx = 0.0
+    for k in range(x.shape[0]):
+        mx = max(mx, abs(x[k]))
+    return mx
+
+
+@njit(cache=True, error_model="numpy")
+def _maximise_kernel(S, U, PK, NB, n_starts, tol, max_iter, cos_sep, restart_ratio, lam, nu, resid):
+    """Refinement and restarts per pose, given P at the K design directions (PK (N, K), one BLAS product).
+    A restart starts only from a discrete local maximum of |P| (not below any design neighbour NB[k],
+    padded with −1), so directions on the flank of a basin already climbed are not refined again."""
+    N = S.shape[0]
+    K = U.shape[0]
+    u = np.zeros(4)
+    found = np.zeros((8, 4))
+    W = np.zeros((8, 4, 4))
+    for n in range(N):
+        Sn = S[n]
+        Pk = PK[n]
         best_P = -np.inf
         best_r = 0.0
         nf = 0
         for s in range(n_starts):
-            kbest = 0
-            for kk in range(1, K):
-                if A[kk] > A[kbest]:
+            # the best design direction farther than the separation from every maximiser found so far,
+            # and (for a restart) above restart_ratio × the best maximum: the threshold is tested first,
+            # so the distance test runs only for the few directions that pass it
+            thr = -np.inf if s == 0 else restart_ratio * best_P
+            kbest = -1
+            abest = -np.inf
+            if s == 0:  # the plain argmax: one vectorised pass for the value, one to find it
+                mx = _max_abs(Pk)
+                for kk in range(K):
+                    if abs(Pk[kk]) == mx:
+                        kbest = kk
+                        abest = mx
+                        break
+            for kk in range(K if s > 0 else 0):
+                a = abs(Pk[kk])
+                if a <= abest or a <= thr:
+                    continue
+                excluded = False
+                for f in range(nf):
+                    d = (found[f, 0] * U[kk, 0] + found[f, 1] * U[kk, 1] + found[f, 2] * U[kk, 2]
+                         + found[f, 3] * U[kk, 3])
+                    if abs(d) > cos_sep:
+                        excluded = True
+                        break
+                if excluded:
+                    continue
+                if s > 0:
+                    for jn in range(NB.shape[1]):
+                        j = NB[kk, jn]
+                        if j < 0:
+                            break
+                        if abs(Pk[j]) > a:
+                            excluded = True
+                            break
+                if not excluded:
+                    abest = a
                     kbest = kk
-            if A[kbest] == -np.inf:
-                break
-            if s > 0 and A[kbest] <= restart_ratio * best_P:
+            if kbest < 0:
                 break
             sg = 1.0 if Pk[kbest] >= 0 else -1.0
             for i in range(4):
                 u[i] = sg * U[kbest, i]
             if s == 0:
-                P, r, _ = _refine1(Sn, u, tol, max_iter)
+                P, r, _ = _refine1(Sn, u, tol, max_iter, W)
             else:
                 # a restart: a few Newton steps settle its basin (quadratic convergence); refine fully
                 # only if it climbs above the best maximum so far
-                P, r, _ = _refine1(Sn, u, tol, 6)
+                P, r, _ = _refine1(Sn, u, tol, 6, W)
                 if P > best_P and r > tol:
-                    P, r, _ = _refine1(Sn, u, tol, max_iter)
+                    P, r, _ = _refine1(Sn, u, tol, max_iter, W)
             if P > best_P:
                 best_P = P
                 best_r = r
@@ -728,27 +778,39 @@ def _maximise_kernel(S, U, M, n_starts, tol, max_iter, cos_sep, restart_ratio, l
             for i in range(4):
                 found[nf, i] = u[i]
             nf += 1
-            # exclude design directions near the maximiser just found (either sign)
-            for kk in range(K):
-                d = 0.0
-                for i in range(4):
-                    d += u[i] * U[kk, i]
-                if abs(d) > cos_sep:
-                    A[kk] = -np.inf
-        lam[n] = best_P
-        resid[n] = best_r
+        lam[n] = best_P if nf > 0 else np.nan  # nf = 0 only for a non-finite tensor
+        resid[n] = best_r if nf > 0 else np.nan
+        if nf == 0:
+            for i in range(4):
+                nu[n, i] = np.nan
 
 
-def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, n_starts: int, tol: float, max_iter: int,
-                        separation: float, restart_ratio: float):
-    """(λ on the unit sphere, maximiser, residual) per pose: compiled twin of the objectives' maximiser."""
+#: Poses per BLAS product C @ M in :func:`maximise_power_fast` (keeps the (chunk, K) block in cache).
+MAXIMISE_CHUNK = 512
+
+
+def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndarray, n_starts: int, tol: float,
+                        max_iter: int, separation: float, restart_ratio: float):
+    """(λ on the unit sphere, maximiser, residual) per pose: compiled twin of the objectives' maximiser.
+    The global search C (chunk, 20) @ M (20, K) is a BLAS product (about 10× faster than a compiled loop)."""
     S = np.ascontiguousarray(S, dtype=float)
     N = S.shape[0]
+    U = np.ascontiguousarray(U)
+    M = np.ascontiguousarray(M)
     lam = np.empty(N)
     nu = np.empty((N, 4))
     res = np.empty(N)
-    _maximise_kernel(S, np.ascontiguousarray(U), np.ascontiguousarray(M), int(min(n_starts, 8)), float(tol),
-                     int(max_iter), float(np.cos(separation)), float(restart_ratio), lam, nu, res)
+    C = np.empty((N, 20))
+    _monomial_coeffs(S, C)
+    PK = np.empty((min(N, MAXIMISE_CHUNK), M.shape[1]))
+    n_starts = int(min(n_starts, 8))
+    cos_sep = float(np.cos(separation))
+    for s0 in range(0, N, MAXIMISE_CHUNK):
+        s1 = min(N, s0 + MAXIMISE_CHUNK)
+        pk = PK[:s1 - s0]
+        np.matmul(C[s0:s1], M, out=pk)
+        _maximise_kernel(S[s0:s1], U, pk, NB, n_starts, float(tol), int(max_iter), cos_sep, float(restart_ratio),
+                         lam[s0:s1], nu[s0:s1], res[s0:s1])
     return lam, nu, res
 
 

@@ -8,7 +8,8 @@ global search. The maximiser:
    the 600-cell, an 11-design on S³, under several fixed rotations; one of each pair is kept) is
    evaluated for every pose as one matrix product ``C (N, 20) @ M (20, K)`` of the 20 cubic monomials'
    coefficients with the monomials of the directions.
-2. **Refinement.** The best ``n_starts`` candidates per pose are refined by Riemannian Newton on S³
+2. **Refinement.** The best direction, and up to ``n_starts − 1`` further discrete local maxima of the
+   design values, are refined per pose by Riemannian Newton on S³
    (KKT system of eq. 88), safeguarded by shifted symmetric higher-order power iteration (SS-HOPM, which
    increases P monotonically) whenever a Newton step does not increase P, until the tangential gradient
    ‖∇P − (∇P·ν)ν‖ (eq. 89: ∇P = 2λν) is below ``tol``·‖∇P‖.
@@ -88,6 +89,26 @@ def _monomial_matrix(n_rotations: int = N_ROTATIONS) -> np.ndarray:
     M = np.ascontiguousarray(M.T)  # (20, K)
     M.setflags(write=False)
     return M
+
+
+#: Two design directions are neighbours within this angle (rad; with ±u identified): 7-16 neighbours each.
+NEIGHBOUR_ANGLE = 0.5
+
+
+@lru_cache(maxsize=None)
+def _neighbours(n_rotations: int = N_ROTATIONS, angle: float = NEIGHBOUR_ANGLE) -> np.ndarray:
+    """NB (K, n_max) int64: the design neighbours of each direction (|u·v| > cos angle), padded with −1."""
+    U = search_directions(n_rotations)
+    G = np.abs(U @ U.T)
+    np.fill_diagonal(G, 0.0)
+    close = G > np.cos(angle)
+    n_max = int(close.sum(axis=1).max())
+    NB = np.full((len(U), n_max), -1, dtype=np.int64)
+    for k, row in enumerate(close):
+        idx = np.flatnonzero(row)
+        NB[k, :len(idx)] = idx
+    NB.setflags(write=False)
+    return NB
 
 
 def monomial_coefficients(S: np.ndarray) -> np.ndarray:
@@ -214,8 +235,10 @@ def maximise_power(S: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float 
                    restart_ratio: float = 0.75, backend: str = "auto") -> PowerMaximum:
     """λ_pt = max over ‖ν‖ = D of |P_trans(ν)| for every pose's tensor S (N, 4, 4, 4).
 
-    Start 1 is the best design direction. Start k+1 is the best design direction farther than
-    ``separation`` rad from the maximisers found so far, refined only for the poses where its value
+    Start 1 is the best design direction. Start k+1 is the best design direction that is a discrete local
+    maximum of |P| (not below any design neighbour within ``NEIGHBOUR_ANGLE``; the flank of a basin
+    already climbed is not a new basin) and lies farther than ``separation`` rad from the maximisers found
+    so far, refined only for the poses where its value
     exceeds ``restart_ratio`` times the best maximum found so far (a basin whose best design direction is
     that far below cannot hold the global maximum for the design's covering radius; checked against a
     100,000-direction dense search in the tests).
@@ -233,7 +256,7 @@ def maximise_power(S: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float 
         return PowerMaximum(np.zeros(0), np.zeros((0, 4)), np.zeros(0), 0)
     if backend != "numpy" and _fast.HAVE_NUMBA:
         lam, u, res = _fast.maximise_power_fast(S, search_directions(n_rotations), _monomial_matrix(n_rotations),
-                                                n_starts, tol, max_iter, separation, restart_ratio)
+                                                _neighbours(n_rotations), n_starts, tol, max_iter, separation, restart_ratio)
         return PowerMaximum(lam=lam * D ** 3, nu=u * D, residual=res, iterations=max_iter)
     U = search_directions(n_rotations)
     C = monomial_coefficients(S)
@@ -247,6 +270,10 @@ def maximise_power(S: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float 
     best_u, best_P, best_r, iters = _refine(S, u0, tol, max_iter, C)
     if n_starts > 1:
         A = np.abs(Pk)
+        # restarts only from discrete local maxima of |P| over the design's neighbour graph
+        NB = _neighbours(n_rotations)
+        Apad = np.concatenate([A, np.full((N, 1), -np.inf)], axis=1)
+        A = np.where(A >= Apad[:, NB].max(axis=2), A, -np.inf)
         found = [best_u.copy()]
         cos_sep = np.cos(separation)
         for s in range(1, int(n_starts)):
