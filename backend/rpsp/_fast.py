@@ -14,6 +14,9 @@ h(t) = h + ḣt, R(t) = exp([ω]t)·R.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+
 import numpy as np
 
 try:  # pragma: no cover - exercised when numba is installed (it is a dependency)
@@ -789,6 +792,22 @@ def _maximise_kernel(S, U, PK, NB, n_starts, tol, max_iter, cos_sep, restart_rat
 MAXIMISE_CHUNK = 512
 
 
+@functools.lru_cache(maxsize=1)
+def _blas_controller():
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - a declared dependency
+        return None
+    return ThreadpoolController()
+
+
+def _one_blas_thread():
+    """A context holding BLAS to one thread: these products are small, and the callers run one design
+    per process (sweeps, workers), where a threaded BLAS would oversubscribe the cores. ~4 µs per use."""
+    c = _blas_controller()
+    return contextlib.nullcontext() if c is None else c.limit(limits=1, user_api="blas")
+
+
 def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndarray, n_starts: int, tol: float,
                         max_iter: int, separation: float, restart_ratio: float):
     """(λ on the unit sphere, maximiser, residual) per pose: compiled twin of the objectives' maximiser.
@@ -805,12 +824,13 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
     PK = np.empty((min(N, MAXIMISE_CHUNK), M.shape[1]))
     n_starts = int(min(n_starts, 8))
     cos_sep = float(np.cos(separation))
-    for s0 in range(0, N, MAXIMISE_CHUNK):
-        s1 = min(N, s0 + MAXIMISE_CHUNK)
-        pk = PK[:s1 - s0]
-        np.matmul(C[s0:s1], M, out=pk)
-        _maximise_kernel(S[s0:s1], U, pk, NB, n_starts, float(tol), int(max_iter), cos_sep, float(restart_ratio),
-                         lam[s0:s1], nu[s0:s1], res[s0:s1])
+    with _one_blas_thread():
+        for s0 in range(0, N, MAXIMISE_CHUNK):
+            s1 = min(N, s0 + MAXIMISE_CHUNK)
+            pk = PK[:s1 - s0]
+            np.matmul(C[s0:s1], M, out=pk)
+            _maximise_kernel(S[s0:s1], U, pk, NB, n_starts, float(tol), int(max_iter), cos_sep,
+                             float(restart_ratio), lam[s0:s1], nu[s0:s1], res[s0:s1])
     return lam, nu, res
 
 
