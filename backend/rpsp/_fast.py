@@ -435,59 +435,77 @@ def dynamics_terms_fast(model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
     return M, Q, G, T, U, s, sd, Js
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _frame(sx, cx, sy, cy, sz, cz):
+    """The platform axes X, Y, Z (columns of R = Rz(φz)·Ry(φy)·Rx(φx)) from the angles' sines and cosines."""
+    X = (cz * cy, sz * cy, -sy)
+    Y = (cz * sy * sx - sz * cx, sz * sy * sx + cz * cx, cy * sx)
+    Z = (cz * sy * cx + sz * sx, sz * sy * cx - cz * sx, cy * cx)
+    return X, Y, Z
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n, want_angles):
+    """Eqs. 96c-f at one pose: writes V[n, 0..6] (rpsp.kinematics.CONSTRAINT_NAMES[:7]) and, if
+    ``want_angles``, the joint angles joint[n, :]; returns (every one holds, tilt or NaN). The angle limits
+    are tested on cosines (angle > γ ⟺ cos < cos γ), so arccos runs only for the reported angles."""
+    u = (ca * X[0] - sa * Y[0], ca * X[1] - sa * Y[1], ca * X[2] - sa * Y[2])
+    v = (ca * X[0] + sa * Y[0], ca * X[1] + sa * Y[1], ca * X[2] + sa * Y[2])
+    for j in range(7):
+        V[n, j] = False
+    def1 = u[0] > 1e-12  # legs 1 and 3 (r_1·e_1 = r_3·e_3 = u_x)
+    def2 = v[1] > 1e-12  # legs 2 and 4
+    V[n, 0] = not (def1 and def2)
+    ct = min(1.0, max(-1.0, Z[2]))
+    V[n, 5] = ct < cos_g
+    b1 = a / u[0]
+    b2 = a / v[1]
+    if (def1 and b1 < b_min) or (def2 and b2 < b_min):
+        V[n, 3] = True
+    if (def1 and b1 > b_max) or (def2 and b2 > b_max):
+        V[n, 4] = True
+    p1y, p1z = b1 * u[1], b1 * u[2]
+    p2x, p2z = b2 * v[0], b2 * v[2]
+    for leg in range(4):
+        if (leg % 2 == 0 and not def1) or (leg % 2 == 1 and not def2):
+            if want_angles:
+                joint[n, leg] = np.nan
+            V[n, 6] = True
+            continue
+        if leg == 0:
+            dx, dy, dz = 0.0, p1y, h + p1z
+        elif leg == 1:
+            dx, dy, dz = p2x, 0.0, h + p2z
+        elif leg == 2:
+            dx, dy, dz = 0.0, -p1y, h - p1z
+        else:
+            dx, dy, dz = -p2x, 0.0, h - p2z
+        s = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if s < s_min:
+            V[n, 1] = True
+        if s > s_max:
+            V[n, 2] = True
+        cj = min(1.0, max(-1.0, (dx * Z[0] + dy * Z[1] + dz * Z[2]) / s))
+        if not (cj >= cos_g):  # NaN (s = 0) counts as violated
+            V[n, 6] = True
+        if want_angles:
+            joint[n, leg] = np.arccos(cj)
+    ok = True
+    for j in range(7):
+        if V[n, j]:
+            ok = False
+    return ok, (np.arccos(ct) if want_angles else np.nan)
+
+
 @njit(cache=True, error_model="numpy")
 def _constraints_kernel(q, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, V, tilt, joint):
     """Eqs. 96c-f per pose (the columns 0..6 of rpsp.kinematics.CONSTRAINT_NAMES), compiled."""
     N = q.shape[0]
+    cos_g = np.cos(gamma_max)
     for n in range(N):
-        h = q[n, 0]
-        sx, cx = np.sin(q[n, 1]), np.cos(q[n, 1])
-        sy, cy = np.sin(q[n, 2]), np.cos(q[n, 2])
-        sz, cz = np.sin(q[n, 3]), np.cos(q[n, 3])
-        X = (cz * cy, sz * cy, -sy)
-        Y = (cz * sy * sx - sz * cx, sz * sy * sx + cz * cx, cy * sx)
-        Z = (cz * sy * cx + sz * sx, sz * sy * cx - cz * sx, cy * cx)
-        u = (ca * X[0] - sa * Y[0], ca * X[1] - sa * Y[1], ca * X[2] - sa * Y[2])
-        v = (ca * X[0] + sa * Y[0], ca * X[1] + sa * Y[1], ca * X[2] + sa * Y[2])
-        for j in range(7):
-            V[n, j] = False
-        def1 = u[0] > 1e-12  # legs 1 and 3 (r_1·e_1 = r_3·e_3 = u_x)
-        def2 = v[1] > 1e-12  # legs 2 and 4
-        V[n, 0] = not (def1 and def2)
-        ct = min(1.0, max(-1.0, Z[2]))
-        tilt[n] = np.arccos(ct)
-        V[n, 5] = tilt[n] > gamma_max
-        b1 = a / u[0]
-        b2 = a / v[1]
-        if (def1 and b1 < b_min) or (def2 and b2 < b_min):
-            V[n, 3] = True
-        if (def1 and b1 > b_max) or (def2 and b2 > b_max):
-            V[n, 4] = True
-        p1y, p1z = b1 * u[1], b1 * u[2]
-        p2x, p2z = b2 * v[0], b2 * v[2]
-        for leg in range(4):
-            if (leg % 2 == 0 and not def1) or (leg % 2 == 1 and not def2):
-                joint[n, leg] = np.nan
-                V[n, 6] = True
-                continue
-            if leg == 0:
-                dx, dy, dz = 0.0, p1y, h + p1z
-            elif leg == 1:
-                dx, dy, dz = p2x, 0.0, h + p2z
-            elif leg == 2:
-                dx, dy, dz = 0.0, -p1y, h - p1z
-            else:
-                dx, dy, dz = -p2x, 0.0, h - p2z
-            s = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if s < s_min:
-                V[n, 1] = True
-            if s > s_max:
-                V[n, 2] = True
-            cj = (dx * Z[0] + dy * Z[1] + dz * Z[2]) / s
-            cj = min(1.0, max(-1.0, cj))
-            joint[n, leg] = np.arccos(cj)
-            if joint[n, leg] > gamma_max:
-                V[n, 6] = True
+        X, Y, Z = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
+                         np.cos(q[n, 3]))
+        _, tilt[n] = _cons1(q[n, 0], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n, True)
 
 
 def constraints_fast(model, q: np.ndarray):
@@ -875,41 +893,89 @@ def _cond_ratio(J):
     return smin / smax if smax > 0 else 0.0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _kci1(h, X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J):
+    """KCI = σ_min/σ_max of J_s_twist = ∂s/∂ν (= that of J_PM = J_s_twist⁻¹) at one pose, from first-order
+    jets along the four unit twists (the same jets as the tensor kernel); 0 where not finite."""
+    zero3 = (0.0, 0.0, 0.0)
+    for k in range(4):
+        wx = 1.0 if k == 1 else 0.0
+        wy = 1.0 if k == 2 else 0.0
+        wz = 1.0 if k == 3 else 0.0
+        X1 = _cross(wx, wy, wz, X0)
+        Y1 = _cross(wx, wy, wz, Y0)
+        _legs(h, 1.0 if k == 0 else 0.0, 0.0, X0, X1, zero3, Y0, Y1, zero3, a, ca, sa, l_cyl, l_pis, P, TH, S)
+        for leg in range(4):
+            J[leg, k] = S[leg, 1]
+    for i in range(4):
+        for j in range(4):
+            if not np.isfinite(J[i, j]):
+                return 0.0
+    return _cond_ratio(J)
+
+
 @njit(cache=True, error_model="numpy")
 def _kci_kernel(q, a, ca, sa, l_cyl, l_pis, out):
-    """KCI = σ_min/σ_max of J_s_twist = ∂s/∂ν (= that of J_PM = J_s_twist⁻¹), from first-order jets along
-    the four unit twists (the same jets as the tensor kernel), 0 where not finite."""
     N = q.shape[0]
     P = np.zeros((4, 3, 3, 3))
     TH = np.zeros((4, 2))
     S = np.zeros((4, 3))
     J = np.zeros((4, 4))
     for n in range(N):
-        sx, cx = np.sin(q[n, 1]), np.cos(q[n, 1])
-        sy, cy = np.sin(q[n, 2]), np.cos(q[n, 2])
-        sz, cz = np.sin(q[n, 3]), np.cos(q[n, 3])
-        X0 = (cz * cy, sz * cy, -sy)
-        Y0 = (cz * sy * sx - sz * cx, sz * sy * sx + cz * cx, cy * sx)
-        zero3 = (0.0, 0.0, 0.0)
-        for k in range(4):
-            wx = 1.0 if k == 1 else 0.0
-            wy = 1.0 if k == 2 else 0.0
-            wz = 1.0 if k == 3 else 0.0
-            X1 = _cross(wx, wy, wz, X0)
-            Y1 = _cross(wx, wy, wz, Y0)
-            _legs(q[n, 0], 1.0 if k == 0 else 0.0, 0.0, X0, X1, zero3, Y0, Y1, zero3, a, ca, sa, l_cyl, l_pis,
-                  P, TH, S)
-            for leg in range(4):
-                J[leg, k] = S[leg, 1]
-        finite = True
-        for i in range(4):
-            for j in range(4):
-                if not np.isfinite(J[i, j]):
-                    finite = False
-        if not finite:
-            out[n] = 0.0
-            continue
-        out[n] = _cond_ratio(J)
+        X0, Y0, _ = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
+                           np.cos(q[n, 3]))
+        out[n] = _kci1(q[n, 0], X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J)
+
+
+@njit(cache=True, error_model="numpy")
+def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis,
+                 geo, feas, kci):
+    """Every constraint on the product grid hs × px × py × pz (sines and cosines per axis computed once):
+    geo (every constraint but KCI), feas (all, KCI ≥ kci_min) and KCI (NaN where not geo) per point."""
+    cos_g = np.cos(gamma_max)
+    sx, cx = np.sin(px), np.cos(px)
+    sy, cy = np.sin(py), np.cos(py)
+    sz, cz = np.sin(pz), np.cos(pz)
+    V = np.zeros((1, 7), dtype=np.bool_)
+    joint = np.zeros((1, 4))
+    P = np.zeros((4, 3, 3, 3))
+    TH = np.zeros((4, 2))
+    S = np.zeros((4, 3))
+    J = np.zeros((4, 4))
+    for i in range(hs.shape[0]):
+        h = hs[i]
+        for j in range(px.shape[0]):
+            for m in range(py.shape[0]):
+                # cos(tilt) = cos φx·cos φy: the whole φz row violates eq. 96d (the same test as _cons1's)
+                tilted = min(1.0, max(-1.0, cy[m] * cx[j])) < cos_g
+                for k in range(pz.shape[0]):
+                    if tilted:
+                        ok = False
+                    else:
+                        X, Y, Z = _frame(sx[j], cx[j], sy[m], cy[m], sz[k], cz[k])
+                        ok, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0,
+                                       False)
+                    geo[i, j, m, k] = ok
+                    if ok:
+                        kc = _kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J)
+                        kci[i, j, m, k] = kc
+                        feas[i, j, m, k] = not (kc < kci_min)
+                    else:
+                        kci[i, j, m, k] = np.nan
+                        feas[i, j, m, k] = False
+
+
+def grid_constraints(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray):
+    """(geo, feasible, kci float32), each shaped (len(hs), len(px), len(py), len(pz)), on a product grid."""
+    shape = (len(hs), len(px), len(py), len(pz))
+    geo = np.empty(shape, dtype=np.bool_)
+    feas = np.empty(shape, dtype=np.bool_)
+    kci = np.empty(shape, dtype=np.float32)
+    f = [np.ascontiguousarray(x, dtype=float) for x in (hs, px, py, pz)]
+    _grid_kernel(*f, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)), float(model.s_min),
+                 float(model.s_max), float(model.b_min), float(model.b_max), float(model.gamma_max),
+                 float(model.kci_min), float(model.l_cyl), float(model.l_pis), geo, feas, kci)
+    return geo, feas, kci
 
 
 def kci_fast(model, q: np.ndarray) -> np.ndarray:

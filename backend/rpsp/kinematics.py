@@ -6,6 +6,7 @@ All functions accept ``q`` of shape ``(N, 4)`` (or ``(4,)``, treated as N = 1) w
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -220,11 +221,14 @@ def evaluate_constraints(model: Model, q, kin: Kinematics | None = None, with_kc
         V[:, 3] = (b < model.b_min).any(axis=1)
         V[:, 4] = (b > model.b_max).any(axis=1)
         k_mp = kin.R[:, :, 2]
-        tilt = np.arccos(np.clip(k_mp @ K_AXIS, -1.0, 1.0))
-        V[:, 5] = tilt > model.gamma_max
-        cosj = np.einsum("nij,nj->ni", kin.f, k_mp)
-        joint = np.arccos(np.clip(cosj, -1.0, 1.0))
-        V[:, 6] = np.where(np.isnan(joint), True, joint > model.gamma_max).any(axis=1)
+        # angle > γ ⟺ cos(angle) < cos γ (the compiled kernel tests the same cosines)
+        cos_g = math.cos(model.gamma_max)
+        ct = np.clip(k_mp @ K_AXIS, -1.0, 1.0)
+        tilt = np.arccos(ct)
+        V[:, 5] = ct < cos_g
+        cosj = np.clip(np.einsum("nij,nj->ni", kin.f, k_mp), -1.0, 1.0)
+        joint = np.arccos(cosj)
+        V[:, 6] = ~(cosj >= cos_g).all(axis=1)
     return _with_kci(model, q, V, tilt, joint, with_kci)
 
 

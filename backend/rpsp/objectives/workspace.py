@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import _fast
 from ..kinematics import CONSTRAINT_NAMES, evaluate_constraints, inverse_kinematics
 from ..model import Model
 from .resolution import Resolution, resolve_resolution
@@ -158,6 +159,20 @@ def evaluate_points(model: Model, lat: Lattice, idx: np.ndarray, with_violation:
             viol[sel] = violation_measure(model, qq, kin, c)
             violated[sel] = c.violated
     return PoseBatch(idx=idx, q=q, geo=geo, feasible=feas, kci=kci, violation=viol, violated=violated)
+
+
+def evaluate_grid(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray,
+                                                                                     np.ndarray]:
+    """(geo, feasible, kci) on the product of lattice index vectors ``axes`` = (i, j, l, k), each shaped
+    (len(i), len(j), len(l), len(k)); kci float32, NaN where not geo. Compiled over the grid when numba is
+    available (per-axis sines and cosines, no pose arrays), else through :func:`evaluate_points`."""
+    ii, jj, ll, kk = (np.asarray(a, dtype=np.int64) for a in axes)
+    shape = (len(ii), len(jj), len(ll), len(kk))
+    if _fast.HAVE_NUMBA:
+        return _fast.grid_constraints(model, lat.h(ii), lat.phi_xy(jj), lat.phi_xy(ll), lat.phi_z(kk))
+    grids = np.meshgrid(ii, jj, ll, kk, indexing="ij")
+    b = evaluate_points(model, lat, np.stack([g.reshape(-1) for g in grids], axis=1))
+    return b.geo.reshape(shape), b.feasible.reshape(shape), b.kci.reshape(shape).astype(np.float32)
 
 
 def _box_indices(box) -> np.ndarray:
@@ -319,13 +334,10 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
         box[d] = [max(box[d][0], 0), min(box[d][1], lat.n_phi)]
     grow = 0
     while True:
-        shape = tuple(hi - lo for lo, hi in box)
-        idx = _box_indices(box)
-        b = evaluate_points(model, lat, idx)
-        n_eval += len(idx)
-        geo = b.geo.reshape(shape)
-        ws = Workspace(lattice=lat, box=tuple(tuple(x) for x in box), geo=geo, feasible=b.feasible.reshape(shape),
-                       kci=b.kci.reshape(shape).astype(np.float32), n_evaluated=n_eval, grow_steps=grow)
+        geo, feas, kci = evaluate_grid(model, lat, tuple(np.arange(lo, hi) for lo, hi in box))
+        n_eval += geo.size
+        ws = Workspace(lattice=lat, box=tuple(tuple(x) for x in box), geo=geo, feasible=feas, kci=kci,
+                       n_evaluated=n_eval, grow_steps=grow)
         faces = ws.touches_faces()
         if not any(faces.values()):
             return ws
