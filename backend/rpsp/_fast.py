@@ -532,6 +532,11 @@ def warmup() -> None:
     leg_power_tensor_fast(m, q)
     dynamics_terms_fast(m, q, q * 0.1, q * 0.1)
     constraints_fast(m, q)
+    kci_fast(m, q)
+    feasible_fast(m, q)
+    grid_constraints(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    from .objectives.power import maximise_power
+    maximise_power(leg_power_tensor_fast(m, q))
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -963,6 +968,35 @@ def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_ma
                     else:
                         kci[i, j, m, k] = np.nan
                         feas[i, j, m, k] = False
+
+
+@njit(cache=True, error_model="numpy")
+def _points_kernel(q, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis, feas):
+    """Every constraint (KCI ≥ kci_min included) at poses q: feasible or not, nothing else reported."""
+    cos_g = np.cos(gamma_max)
+    V = np.zeros((1, 7), dtype=np.bool_)
+    joint = np.zeros((1, 4))
+    P = np.zeros((4, 3, 3, 3))
+    TH = np.zeros((4, 2))
+    S = np.zeros((4, 3))
+    J = np.zeros((4, 4))
+    for n in range(q.shape[0]):
+        X, Y, Z = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
+                         np.cos(q[n, 3]))
+        ok, _ = _cons1(q[n, 0], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
+        if ok and kci_min > 0:
+            ok = not (_kci1(q[n, 0], X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
+        feas[n] = ok
+
+
+def feasible_fast(model, q: np.ndarray) -> np.ndarray:
+    """(N,) bool: every constraint of eq. 96c-g holds (KCI computed only when model.kci_min > 0)."""
+    q = np.ascontiguousarray(q, dtype=float)
+    out = np.empty(q.shape[0], dtype=np.bool_)
+    _points_kernel(q, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)), float(model.s_min),
+                   float(model.s_max), float(model.b_min), float(model.b_max), float(model.gamma_max),
+                   float(model.kci_min), float(model.l_cyl), float(model.l_pis), out)
+    return out
 
 
 def grid_constraints(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray):

@@ -22,7 +22,7 @@ POWER_CHUNK = 8192
 CONVENTIONS = ("twist", "euler")
 VOLUME_MODES = ("4d", "literal")
 #: Bumped whenever this package changes a number; part of every design cache key.
-OBJECTIVES_VERSION = "2"
+OBJECTIVES_VERSION = "3"
 ESTIMATORS = ("supersampled", "centres")
 #: Angle cells per axis of an orientation slice (:func:`orientation_slice`).
 SLICE_N_PHI_MIN, SLICE_N_PHI_MAX = 4, 96
@@ -123,12 +123,31 @@ def _fmt_q(q) -> str:
     return f"(h={q[0]:.3f} m, φx={q[1]:.3f}, φy={q[2]:.3f}, φz={q[3]:.3f} rad)"
 
 
-def _supersampled(model: Model, ws, D: float, convention: str, unit: float):
+def _subpoint_feasible(model: Model, q: np.ndarray) -> np.ndarray:
+    """Feasibility (every constraint of eq. 96c-g) at arbitrary poses, compiled when numba is available."""
+    from .. import _fast
+    if len(q) == 0:
+        return np.zeros(0, dtype=bool)
+    if _fast.HAVE_NUMBA:
+        return _fast.feasible_fast(model, q)
+    from ..kinematics import evaluate_constraints
+    with np.errstate(all="ignore"):
+        return evaluate_constraints(model, q, with_kci=model.kci_min > 0).feasible
+
+
+#: λ_pt in boundary cells: "centroid" (default) one λ per cell with an infeasible centre, at the centroid of
+#: its feasible sub-points; "subpoints" λ at every feasible sub-point (4× the evaluations, same order).
+BOUNDARY_LAMBDA = ("centroid", "subpoints")
+
+
+def _supersampled(model: Model, ws, D: float, convention: str, unit: float, boundary_lambda: str = "centroid"):
     """V_T and Γ_pt with the boundary cells supersampled: each cell whose feasibility differs from an axis
     neighbour is evaluated at the 2⁴ points (±¼ cell per axis) of a twice finer lattice and counts the
     fraction of them that are feasible. Point sampling stays unbiased; the boundary, where a plain count of
     cell centres is quantised by whole layers, gets the finer lattice. λ_pt is evaluated at every feasible
-    cell centre, and at the feasible sub-points of the boundary cells whose centre is infeasible."""
+    cell centre (a boundary cell with a feasible centre weighs it by its fraction) and, for a boundary cell
+    whose centre is infeasible, at the centroid of its feasible sub-points (midpoint rule on the feasible
+    part; ``boundary_lambda="subpoints"``: at each feasible sub-point, weight 1/16)."""
     lat = ws.lattice
     B = ws.boundary_cells()
     F = ws.feasible
@@ -136,27 +155,36 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float):
     step = np.array([lat.dh, lat.dphi, lat.dphi, lat.dphi])
     qb = ws.cell_poses(B)
     q_sub = (qb[:, None, :] + offs[None] * step).reshape(-1, 4)
-    from ..kinematics import evaluate_constraints
-    with np.errstate(all="ignore"):
-        feas_sub = (evaluate_constraints(model, q_sub, with_kci=True).feasible if len(q_sub)
-                    else np.zeros(0, bool)).reshape(-1, len(offs))
+    feas_sub = _subpoint_feasible(model, q_sub).reshape(-1, len(offs))
     frac_b = feas_sub.mean(axis=1)
     centre_b = F[B]
-    # λ at every feasible centre (interior and boundary), and at the feasible sub-points of boundary cells
-    # whose centre is infeasible
     q_c = ws.feasible_poses()
-    outside = ~centre_b
-    sub_sel = (feas_sub & outside[:, None]).reshape(-1)
-    q_o = q_sub[sub_sel]
+    outside = ~centre_b & (frac_b > 0)
+    if boundary_lambda == "subpoints":
+        sub_sel = (feas_sub & outside[:, None]).reshape(-1)
+        q_o = q_sub[sub_sel]
+        w_o = np.full(len(q_o), 1.0 / len(offs))
+    else:
+        fo = feas_sub[outside]
+        q_o = qb[outside] + (fo @ offs) / fo.sum(axis=1)[:, None] * step
+        w_o = frac_b[outside]
     lam_all, _, resid_all = lambda_pt(model, np.concatenate([q_c, q_o]), D=D, convention=convention,
                                       return_details=True)
     lam_c, lam_o = lam_all[:len(q_c)], lam_all[len(q_c):]
+    if boundary_lambda == "centroid" and len(lam_o) and not np.all(np.isfinite(lam_o)):
+        # a centroid outside the set where λ is undefined: that cell's feasible sub-points instead
+        bad = np.flatnonzero(~np.isfinite(lam_o))
+        rows = np.flatnonzero(outside)[bad]
+        sel = feas_sub[rows]
+        qs = q_sub.reshape(-1, len(offs), 4)[rows][sel]
+        lam_s = lambda_pt(model, qs, D=D, convention=convention)
+        owner = np.repeat(np.arange(len(rows)), sel.sum(axis=1))
+        lam_o[bad] = np.bincount(owner, weights=lam_s, minlength=len(rows)) / sel.sum(axis=1)
     # weights: interior feasible centres 1; boundary cells with a feasible centre their fraction (λ of the
-    # centre); feasible sub-points of the other boundary cells 1/16 each (their own λ)
+    # centre); the other boundary cells their fraction (λ at their centroid) or 1/16 per feasible sub-point
     Fb = np.zeros_like(F, dtype=float)
     Fb[B] = frac_b
     w_c = np.where(B[F], Fb[F], 1.0)
-    w_o = np.full(len(q_o), 1.0 / len(offs))
     cells = float(w_c.sum() + w_o.sum())
     volume = cells * unit
     gamma = float((np.sum(w_c * lam_c) + np.sum(w_o * lam_o)) / cells) if cells > 0 else float("nan")

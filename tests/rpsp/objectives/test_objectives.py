@@ -301,3 +301,35 @@ def test_supersampled_standard_within_2_percent_of_fine():
         assert cnt.n_feasible == std.n_feasible
     with pytest.raises(ValueError, match="estimator"):
         evaluate_design(make_model(0.83, 0.46), COARSE, estimator="bogus")
+
+
+@pytest.mark.parametrize("a, alpha, kci_min", [(0.83, 0.46, 0.05), (0.5, math.pi / 4, 0.0), (0.96, 0.69, 0.3)])
+def test_compiled_grid_and_point_kernels_equal_the_numpy_constraints(a, alpha, kci_min):
+    """The lattice kernel (feasible_set's box) and the sub-point kernel give exactly the numpy path's
+    feasibility and KCI (rpsp.kinematics.evaluate_constraints with explicit kinematics)."""
+    from rpsp import _fast
+    from rpsp.kinematics import evaluate_constraints, inverse_kinematics
+    from rpsp.objectives.workspace import Lattice, evaluate_grid
+    if not _fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    m = make_model(a, alpha, params={"kci_min": kci_min})
+    lat = Lattice.for_model(m, resolve_resolution({"n_h": 8, "n_phi": 12}))
+    axes = (np.arange(0, 9), np.arange(12), np.arange(12), np.arange(-14, 14))
+    geo, feas, kci = evaluate_grid(m, lat, axes)
+    grids = np.meshgrid(*axes, indexing="ij")
+    q = np.stack([lat.h(grids[0]), lat.phi_xy(grids[1]), lat.phi_xy(grids[2]), lat.phi_z(grids[3])], -1).reshape(-1, 4)
+    with np.errstate(all="ignore"):
+        c = evaluate_constraints(m, q, kin=inverse_kinematics(m, q), with_kci=True)
+    ref_geo = ~c.violated[:, :7].any(axis=1)
+    assert ref_geo.sum() > 50 and (~ref_geo).sum() > 50
+    assert np.array_equal(geo.reshape(-1), ref_geo)
+    assert np.array_equal(feas.reshape(-1), c.feasible)
+    k = kci.reshape(-1)
+    assert np.allclose(k[ref_geo], c.kci[ref_geo], rtol=1e-5, atol=1e-7)  # float32 storage
+    assert np.all(np.isnan(k[~ref_geo]))
+    # arbitrary (off-lattice) poses through the sub-point kernel
+    rng = np.random.default_rng(5)
+    qr = q[rng.choice(len(q), 3000)] + rng.uniform(-0.5, 0.5, (3000, 4)) * [lat.dh, lat.dphi, lat.dphi, lat.dphi]
+    with np.errstate(all="ignore"):
+        cr = evaluate_constraints(m, qr, kin=inverse_kinematics(m, qr), with_kci=kci_min > 0)
+    assert np.array_equal(_fast.feasible_fast(m, qr), cr.feasible)
