@@ -175,18 +175,16 @@ def evaluate_grid(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]) -> t
     return b.geo.reshape(shape), b.feasible.reshape(shape), b.kci.reshape(shape).astype(np.float32)
 
 
-def _box_indices(box) -> np.ndarray:
-    axes = [np.arange(lo, hi) for lo, hi in box]
-    grids = np.meshgrid(*axes, indexing="ij")
-    return np.stack([g.reshape(-1) for g in grids], axis=1)
-
-
-def _probe_indices(box, stride: int, offset: int) -> np.ndarray:
+def _probe_axes(box, stride: int, offset: int) -> tuple[np.ndarray, ...]:
     axes = []
     for d, (lo, hi) in enumerate(box):
         start = lo + min(offset, max(0, hi - lo - 1))
         axes.append(np.arange(start, hi, stride))
-    grids = np.meshgrid(*axes, indexing="ij")
+    return tuple(axes)
+
+
+def _probe_indices(box, stride: int, offset: int) -> np.ndarray:
+    grids = np.meshgrid(*_probe_axes(box, stride, offset), indexing="ij")
     return np.stack([g.reshape(-1) for g in grids], axis=1)
 
 
@@ -310,12 +308,16 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
     found = None
     best = None
     for st, off in ((stride, stride // 2), (max(1, stride // 2), 0)):
+        axes = _probe_axes(nominal, st, off)
+        pgeo, _, _ = evaluate_grid(model, lat, axes)
+        n_eval += pgeo.size
+        if pgeo.any():
+            hit = np.argwhere(pgeo)
+            found = (np.stack([axes[d][hit[:, d]] for d in range(4)], axis=1), st)
+            break
+        # nothing geometrically feasible: the closest probe pose and its violations, for the report
         pidx = _probe_indices(nominal, st, off)
         pb = evaluate_points(model, lat, pidx, with_violation=True)
-        n_eval += len(pidx)
-        if pb.geo.any():
-            found = (pb, st)
-            break
         k = int(np.argmin(pb.violation))
         if best is None or pb.violation[k] < best["violation"]:
             best = {"violation": float(pb.violation[k]), "q": pb.q[k].tolist(),
@@ -326,8 +328,7 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
             break
     if found is None:
         return Workspace(lattice=lat, box=None, geo=None, feasible=None, kci=None, n_evaluated=n_eval, probe_best=best)
-    pb, st = found
-    gi = pb.idx[pb.geo]
+    gi, st = found
     box = [[int(gi[:, d].min()) - st, int(gi[:, d].max()) + st + 1] for d in range(4)]
     box[0][0] = max(box[0][0], lat.i_min)
     for d in (1, 2):
@@ -427,26 +428,25 @@ def feasible_slice(model: Model, h: float, n_phi: int) -> SliceSet:
     n_eval = 0
     j = np.arange(lat.n_phi)
 
-    def layers(ks) -> PoseBatch:
-        J, L, K = np.meshgrid(j, j, np.asarray(ks, dtype=np.int64), indexing="ij")
-        idx = np.stack([np.zeros(J.size, dtype=np.int64), J.ravel(), L.ravel(), K.ravel()], axis=1)
-        return evaluate_points(model, lat, idx)
+    def layers(ks):
+        """(geo, feasible, kci) shaped (n_phi, n_phi, len(ks)) at the φz indices ks."""
+        g, f, c = evaluate_grid(model, lat, (np.zeros(1, dtype=np.int64), j, j, np.asarray(ks, dtype=np.int64)))
+        return g[0], f[0], c[0]
 
     found = None
     for st, off in ((stride, stride // 2), (max(1, stride // 2), 0)):
         ks = np.arange(kz[0] + min(off, kz[1] - kz[0] - 1), kz[1], st)
-        pb = layers(ks)
-        n_eval += pb.idx.shape[0]
-        if pb.geo.any():
-            found = (pb, st)
+        pg, _, _ = layers(ks)
+        n_eval += pg.size
+        if pg.any():
+            found = (ks[np.flatnonzero(pg.any(axis=(0, 1)))], st)
             break
         if st == 1:
             break
     if found is None:
         return SliceSet(h=float(h), lattice=lat, k_range=None, geo=None, feasible=None, kci=None,
                         n_evaluated=n_eval)
-    pb, st = found
-    gk = pb.idx[pb.geo, 3]
+    gk, st = found
     k0, k1 = max(int(gk.min()) - st, -lat.k_limit), min(int(gk.max()) + st + 1, lat.k_limit)
     cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # φz index -> (geo, feasible, kci) layers
     grow = 0
@@ -454,10 +454,8 @@ def feasible_slice(model: Model, h: float, n_phi: int) -> SliceSet:
     while True:
         new = [k for k in range(k0, k1) if k not in cache]
         if new:
-            b = layers(new)
-            n_eval += b.idx.shape[0]
-            shape = (lat.n_phi, lat.n_phi, len(new))
-            g, f, c = b.geo.reshape(shape), b.feasible.reshape(shape), b.kci.reshape(shape)
+            g, f, c = layers(new)
+            n_eval += g.size
             for t, k in enumerate(new):
                 cache[k] = (g[..., t], f[..., t], c[..., t])
         lo, hi = bool(cache[k0][0].any()), bool(cache[k1 - 1][0].any())
