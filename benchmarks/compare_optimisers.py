@@ -1,16 +1,27 @@
 """Compare MOGEO, MOPSO and NSGA-II at equal evaluation budgets.
 
-Default problem: the paper's design problem (eq. 94) at resolution ``coarse``, preset ``default`` with the
-KCI filter off (``params={"kci_min": 0.0}``), against the exact front of ``rpsp.objectives.sweep``.
+Default problem: the paper's design problem (eq. 94) at resolution ``coarse``, preset ``default``, with
+``--kci off`` (``params={"kci_min": 0.0}``, the KCI filter off; the default) or ``--kci preset`` (the
+preset's own ``kci_min`` = 0.05, filter on), against the front of a ``--sweep-n`` x ``--sweep-n`` grid of
+designs (the grid ``rpsp.objectives.sweep`` evaluates, mirror symmetry in alpha included; evaluated here
+through the same ``DesignProblem``). A non-empty design whose supersampled volume is 0 (``evaluate_design``
+raises ``ZeroDivisionError`` computing 1/V; seen with the KCI filter on) counts as an empty, barely
+infeasible design (infeasibility 1e-9); such designs are listed in the JSON.
 ``--problem zdt1|zdt2`` runs the same comparison on ZDT (30 variables) against the analytic front.
 
 For every budget and algorithm it prints, as mean ± std over the seeds: the hypervolume as a fraction of
-the exact front's, IGD (objectives normalised by the exact front's ideal and nadir), wall time and
-evaluations per second; then the C-metric between MOGEO and MOPSO (are MOGEO's designs dominated by
-MOPSO's?). The hypervolume reference point is the exact front's nadir plus 10 % of its range.
+the reference front's, IGD (objectives normalised by the sweep front's ideal and nadir), wall time and
+evaluations per CPU second (the script's own process time, so with ``--processes 1`` it does not
+depend on other jobs sharing the core); then the C-metric between MOGEO and MOPSO (are MOGEO's designs dominated by
+MOPSO's?). The hypervolume reference point is the sweep front's nadir plus 10 % of its range.
+
+Two reference fronts for the design problem: the sweep's (a grid, so designs between grid points can beat
+it: fractions above 1 are possible) and the "union" front, the non-dominated union of the sweep front and
+every final front of this run (all algorithms, budgets and seeds) -- the best front known. For ZDT both
+are the analytic front.
 
     .venv/bin/python benchmarks/compare_optimisers.py --problem zdt1 --budgets 500 2000 10000 --seeds 5
-    .venv/bin/python benchmarks/compare_optimisers.py --processes 2          # design problem
+    .venv/bin/python benchmarks/compare_optimisers.py --kci preset --budgets 500 2000 --json out.json
 """
 
 from __future__ import annotations
@@ -18,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 
@@ -28,112 +40,204 @@ from rpsp.optimize import coverage, hypervolume, igd, nondominated, run_optimize
 ALGOS = ("mogeo", "mopso", "nsga2")
 
 
-def _exact_front_from_sweep(res) -> np.ndarray:
-    """The non-dominated (inv_volume, gamma_pt) of the feasible designs of a SweepResult."""
-    if callable(getattr(res, "pareto_front", None)):  # rows [a, alpha, 1/V_T, Gamma_pt]
-        rows = np.asarray(res.pareto_front(), dtype=float)
-        return rows[:, 2:4]
-    for attr in ("front_F", "pareto_F"):
-        if getattr(res, attr, None) is not None:
-            return np.asarray(getattr(res, attr), dtype=float)
-    if getattr(res, "F", None) is not None:
-        F = np.asarray(res.F, dtype=float).reshape(-1, 2)
-    else:
-        F = np.column_stack([np.ravel(res.inv_volume), np.ravel(res.gamma_pt)]).astype(float)
-    ok = np.all(np.isfinite(F), axis=1)
-    for attr, bad in (("empty", True), ("infeasibility", None)):
-        v = getattr(res, attr, None)
-        if v is not None:
-            v = np.ravel(v)
-            ok &= (v == 0) if bad is None else ~v.astype(bool)
-    F = F[ok]
-    return F[nondominated(F)]
-
-
 def make_problem(args):
+    """-> (problem, reference front, reference point, info dict)."""
     if args.problem in ("zdt1", "zdt2"):
         from rpsp.optimize.problems import ZDT1, ZDT2
 
         problem = (ZDT1 if args.problem == "zdt1" else ZDT2)(30)
-        return problem, problem.true_front(10_000), problem.true_hypervolume((1.1, 1.1)), np.array([1.1, 1.1])
-    from rpsp.objectives import sweep
+        return problem, problem.true_front(10_000), np.array([1.1, 1.1]), {}
     from rpsp.optimize.design import DEFAULT_BOUNDS, DesignProblem
 
-    params = {"kci_min": 0.0}
-    t0 = time.perf_counter()
-    bounds = (DEFAULT_BOUNDS["a"], DEFAULT_BOUNDS["alpha"])
-    res = sweep(args.sweep_n, args.sweep_n, "coarse", "default", params, bounds, args.processes)
-    front = _exact_front_from_sweep(res)
-    print(f"exact front: {len(front)} points from a {args.sweep_n}x{args.sweep_n} sweep "
-          f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    params = {"kci_min": 0.0} if args.kci == "off" else None
+    zero_volume, cache = [], {}
+
+    def evaluate_fn(designs):
+        """evaluate_design per design, memoised on the exact (a, alpha) (the evaluation is deterministic;
+        optimisers re-evaluate identical designs, e.g. clamped at a bound or a converged eagle). A
+        non-empty workspace whose supersampled volume is 0 (1/V divides by zero inside rpsp.objectives)
+        is reported as an empty, barely infeasible design."""
+        from rpsp.model import make_model
+        from rpsp.objectives import evaluate_design
+
+        out = []
+        for a, al in designs:
+            key = (float(a), float(al))
+            if key not in cache:
+                try:
+                    ev = evaluate_design(make_model(key[0], key[1], "default", params), "coarse")
+                    cache[key] = {"empty": bool(ev.empty), "infeasibility": float(ev.infeasibility),
+                                  "inv_volume": ev.inv_volume, "gamma_pt": ev.gamma_pt}
+                except ZeroDivisionError:
+                    zero_volume.append(key)
+                    cache[key] = {"empty": True, "infeasibility": 1e-9, "inv_volume": None, "gamma_pt": None}
+            out.append(cache[key])
+        return out
+
+    problem = DesignProblem("default", params, "coarse", evaluate_fn=evaluate_fn)
+    problem.cache = cache
+    info = {"params": params, "zero_volume_designs": zero_volume}
+    if args.sweep_json and os.path.exists(args.sweep_json):
+        with open(args.sweep_json) as fh:
+            saved = json.load(fh)
+        if saved["kci"] != args.kci or saved["sweep_n"] != args.sweep_n:
+            raise SystemExit(f"{args.sweep_json} holds kci={saved['kci']} sweep_n={saved['sweep_n']}")
+        front = np.asarray(saved["front"])
+        info.update({k: saved[k] for k in ("sweep_s", "sweep_designs", "sweep_feasible")})
+    else:
+        # the reference grid: n x n designs over the bounds; (a, alpha) and (a, pi/2 - alpha) are the same
+        # machine (twist convention, rpsp.objectives.sweep), so only alpha <= pi/4 is evaluated
+        t0 = time.perf_counter()
+        (a_lo, a_hi), (al_lo, al_hi) = DEFAULT_BOUNDS["a"], DEFAULT_BOUNDS["alpha"]
+        A, AL = np.linspace(a_lo, a_hi, args.sweep_n), np.linspace(al_lo, al_hi, args.sweep_n)
+        cols = [j for j in range(args.sweep_n) if j <= args.sweep_n - 1 - j]
+        X = np.array([(a, AL[j]) for a in A for j in cols])
+        F, G = problem.evaluate(X)
+        feas = G[:, 0] <= 0
+        front = np.unique(F[feas][nondominated(F[feas])], axis=0)
+        info.update({"sweep_s": time.perf_counter() - t0, "sweep_designs": int(len(X)),
+                     "sweep_feasible": int(feas.sum())})
+        if args.sweep_json:
+            with open(args.sweep_json, "w") as fh:
+                json.dump({"kci": args.kci, "sweep_n": args.sweep_n, "front": front.tolist(),
+                           "zero_volume_designs": list(zero_volume), **{k: info[k] for k in (
+                               "sweep_s", "sweep_designs", "sweep_feasible")}}, fh, indent=1)
+        cache.clear()  # optimiser runs start with an empty cache (sweep grid points are not reused)
+    print(f"sweep front: {len(front)} points from a {args.sweep_n}x{args.sweep_n} grid "
+          f"({info['sweep_designs']} designs evaluated, {info['sweep_feasible']} feasible; "
+          f"{info['sweep_s']:.1f} s)", file=sys.stderr)
     ideal, nadir = front.min(axis=0), front.max(axis=0)
     ref = nadir + 0.1 * (nadir - ideal)
-    problem = DesignProblem("default", params, "coarse", processes=args.processes, hv_ref=ref)
-    return problem, front, hypervolume(front, ref), ref
+    problem.hv_ref = ref
+    return problem, front, ref, info
 
 
-def _ms(v):
+def _ms(v, fmt="{:.4f}"):
     v = np.asarray(v, dtype=float)
-    return f"{v.mean():.4f} ± {v.std():.4f}" if len(v) > 1 else f"{v.mean():.4f}"
+    if len(v) == 0:
+        return "-"
+    return f"{fmt.format(v.mean())} ± {fmt.format(v.std())}" if len(v) > 1 else fmt.format(v.mean())
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--problem", choices=("design", "zdt1", "zdt2"), default="design")
-    ap.add_argument("--budgets", type=int, nargs="+", default=[500, 2_000, 10_000])
-    ap.add_argument("--seeds", type=int, default=5, help="number of seeds (0..n-1)")
-    ap.add_argument("--population", type=int, default=50)
-    ap.add_argument("--processes", type=int, default=1, help="worker processes for design evaluations")
-    ap.add_argument("--sweep-n", type=int, default=60, help="sweep grid points per design variable")
-    ap.add_argument("--json", help="write the raw results to this file")
-    args = ap.parse_args(argv)
-
-    problem, front, hv_exact, ref = make_problem(args)
+def report(runs, front, ref, design: bool, title: str):
+    """Print the tables for ``runs`` (dicts with budget, algorithm, seed, F, wall_s, cpu_s, evaluations,
+    unique_evaluations); adds the metrics to each run; returns (union front, HV_sweep, HV_union)."""
+    front = np.asarray(front, dtype=float)
+    hv_sweep = hypervolume(front, ref)
+    if design:  # the best known front: sweep front + every final front
+        allF = np.vstack([front] + [np.asarray(r["F"]).reshape(-1, 2) for r in runs if len(r["F"])])
+        union = np.unique(allF[nondominated(allF)], axis=0)
+    else:
+        union = front
+    hv_union = hypervolume(union, ref)
     ideal, nadir = front.min(axis=0), front.max(axis=0)
     scale = np.where(nadir > ideal, nadir - ideal, 1.0)
     norm = lambda F: (np.asarray(F) - ideal) / scale  # noqa: E731
-
-    rows, raw = [], []
-    for budget in args.budgets:
-        fronts = {a: [] for a in ALGOS}
+    rows = []
+    for budget in sorted({r["budget"] for r in runs}):
+        fronts = {}
         for algo in ALGOS:
-            hv, ig, wall, eps = [], [], [], []
-            for seed in range(args.seeds):
-                res = run_optimizer(algo, problem, args.population, max_evaluations=budget, seed=seed)
-                feas = res.feasible if res.feasible is not None else np.ones(len(res.F), bool)
-                F = res.F[feas]
-                fronts[algo].append(F)
-                hv.append(hypervolume(F, ref) / hv_exact if len(F) else 0.0)
-                ig.append(igd(norm(F), norm(front)) if len(F) else math.inf)
-                wall.append(res.wall_s)
-                eps.append(res.evaluations / res.wall_s)
-                raw.append({"budget": budget, "algorithm": algo, "seed": seed, "hv_fraction": hv[-1],
-                            "igd": ig[-1], "wall_s": res.wall_s, "evaluations": res.evaluations,
-                            "front_size": int(len(F))})
-            rows.append((budget, algo, _ms(hv), _ms(ig), _ms(wall), f"{np.mean(eps):,.0f}"))
-        c_pm = [coverage(p, m) for p, m in zip(fronts["mopso"], fronts["mogeo"]) if len(p) and len(m)]
-        c_mp = [coverage(m, p) for p, m in zip(fronts["mopso"], fronts["mogeo"]) if len(p) and len(m)]
-        rows.append((budget, "C(MOPSO,MOGEO)", _ms(c_pm) if c_pm else "-", "", "", ""))
-        rows.append((budget, "C(MOGEO,MOPSO)", _ms(c_mp) if c_mp else "-", "", "", ""))
-        raw.append({"budget": budget, "C_mopso_mogeo": c_pm, "C_mogeo_mopso": c_mp})
-
-    head = ("budget", "algorithm", "HV / HV_exact", "IGD (normalised)", "wall s", "evals/s")
+            rs = sorted((r for r in runs if r["budget"] == budget and r["algorithm"] == algo),
+                        key=lambda r: r["seed"])
+            if not rs:
+                continue
+            for r in rs:
+                F = np.asarray(r["F"], dtype=float).reshape(-1, 2 if design else len(ref))
+                r["hv_fraction"] = hypervolume(F, ref) / hv_sweep if len(F) else 0.0
+                r["hv_fraction_union"] = hypervolume(F, ref) / hv_union if len(F) else 0.0
+                r["igd"] = igd(norm(F), norm(front)) if len(F) else math.inf
+                r["igd_union"] = igd(norm(F), norm(union)) if len(F) else math.inf
+            fronts[algo] = [np.asarray(r["F"], dtype=float) for r in rs]
+            col = lambda k: [r[k] for r in rs]  # noqa: E731
+            eps = [r["evaluations"] / r["cpu_s"] for r in rs]
+            uniq = [r.get("unique_evaluations", r["evaluations"]) for r in rs]
+            rows.append((budget, f"{algo} ({len(rs)})", _ms(col("hv_fraction")), _ms(col("hv_fraction_union")),
+                         _ms(col("igd")), _ms(col("igd_union")), _ms(col("wall_s"), "{:.1f}"),
+                         _ms(col("cpu_s"), "{:.1f}"), f"{np.mean(eps):,.1f}", f"{np.mean(uniq):,.0f}"))
+        if "mopso" in fronts and "mogeo" in fronts:
+            pairs = [(p, m) for p, m in zip(fronts["mopso"], fronts["mogeo"]) if len(p) and len(m)]
+            rows.append((budget, "C(MOPSO,MOGEO)", _ms([coverage(p, m) for p, m in pairs], "{:.2f}"),
+                         "", "", "", "", "", "", ""))
+            rows.append((budget, "C(MOGEO,MOPSO)", _ms([coverage(m, p) for p, m in pairs], "{:.2f}"),
+                         "", "", "", "", "", "", ""))
+    head = ("budget", "algorithm (seeds)", "HV / HV_sweep", "HV / HV_union", "IGD (sweep)", "IGD (union)",
+            "wall s", "CPU s", "evals/CPU s", "unique evals")
     widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
     line = lambda r: "  ".join(str(x).ljust(w) for x, w in zip(r, widths))  # noqa: E731
-    print(f"problem={args.problem} population={args.population} seeds={args.seeds} "
-          f"HV_exact={hv_exact:.6g} ref={np.round(ref, 6).tolist()}")
+    print(f"{title} HV_sweep={hv_sweep:.6g} HV_union={hv_union:.6g} (union/sweep = {hv_union / hv_sweep:.4f}, "
+          f"{len(front)} sweep / {len(union)} union points) ref={np.round(ref, 6).tolist()}")
     print(line(head))
     print("  ".join("-" * w for w in widths))
     for r in rows:
         print(line(r))
     print("C(A,B) = fraction of B weakly dominated by A; C(MOPSO,MOGEO) near 1 and C(MOGEO,MOPSO) near 0 "
           "mean MOGEO's designs are dominated by MOPSO's.")
+    return union, hv_sweep, hv_union
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--problem", choices=("design", "zdt1", "zdt2"), default="design")
+    ap.add_argument("--kci", choices=("off", "preset"), default="off",
+                    help="design problem: KCI filter off (kci_min = 0) or the preset's kci_min (0.05)")
+    ap.add_argument("--budgets", type=int, nargs="+", default=[500, 2_000, 10_000])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[5],
+                    help="N (seeds 0..N-1) or, with several values, the seeds themselves")
+    ap.add_argument("--population", type=int, default=50)
+    ap.add_argument("--processes", type=int, default=1, help="unused (evaluation is in-process and memoised)")
+    ap.add_argument("--sweep-n", type=int, default=60, help="sweep grid points per design variable")
+    ap.add_argument("--sweep-json", help="reuse (or save) the sweep front in this file")
+    ap.add_argument("--json", help="write the raw results (with every final front) to this file")
+    ap.add_argument("--combine", nargs="+", metavar="JSON",
+                    help="no runs: print the tables of these --json files together (one union front)")
+    args = ap.parse_args(argv)
+
+    if args.combine:
+        data = [json.load(open(f)) for f in args.combine]
+        runs = [r for d in data for r in d["results"]]
+        d0 = data[0]
+        report(runs, d0["sweep_front"], np.asarray(d0["ref"]), d0["args"]["problem"] == "design",
+               f"combined {args.combine}: problem={d0['args']['problem']} kci={d0['args'].get('kci')}")
+        return
+
+    seeds = list(range(args.seeds[0])) if len(args.seeds) == 1 else args.seeds
+    problem, front, ref, info = make_problem(args)
+    cache = getattr(problem, "cache", None)
+    runs = []
+    for budget in args.budgets:
+        for seed in seeds:  # seed-major, so a stopped run holds whole seeds for every algorithm
+            for algo in ALGOS:
+                n0 = len(cache) if cache is not None else 0
+                c0 = time.process_time()
+                res = run_optimizer(algo, problem, args.population, max_evaluations=budget, seed=seed)
+                cpu = time.process_time() - c0  # this process's CPU time (evaluation is in-process)
+                feas = res.feasible if res.feasible is not None else np.ones(len(res.F), bool)
+                F = res.F[feas]
+                runs.append({"budget": budget, "algorithm": algo, "seed": seed, "F": F.tolist(),
+                             "X": res.X[feas].tolist(), "wall_s": res.wall_s, "cpu_s": cpu,
+                             "evaluations": res.evaluations,
+                             "unique_evaluations": (len(cache) - n0) if cache is not None else res.evaluations})
+                if cache is not None:
+                    cache.clear()  # every run pays for its own evaluations
+                print(f"budget {budget} {algo} seed {seed}: {len(F)} points, "
+                      f"HV/HV_sweep {hypervolume(F, ref) / hypervolume(front, ref) if len(F) else 0:.4f}, "
+                      f"{res.wall_s:.1f} s wall, {cpu:.1f} s CPU, {runs[-1]['unique_evaluations']} unique",
+                      file=sys.stderr, flush=True)
+                if args.json:  # keep what is done if the run is stopped
+                    _dump(args, info, ref, front, runs)
+    union, hv_sweep, hv_union = report(runs, front, ref, args.problem == "design",
+                                       f"problem={args.problem} kci={args.kci} population={args.population} "
+                                       f"seeds={seeds}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"args": vars(args), "results": raw}, fh, indent=1)
-    close = getattr(problem, "close", None)
-    if close:
-        close()
+        _dump(args, info, ref, front, runs, union=union, hv_sweep=hv_sweep, hv_union=hv_union)
+
+
+def _dump(args, info, ref, front, runs, **extra):
+    with open(args.json, "w") as fh:
+        json.dump({"args": vars(args), "command": " ".join(sys.argv), "info": info, "ref": list(map(float, ref)),
+                   "sweep_front": np.asarray(front).tolist(), "results": runs,
+                   **{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in extra.items()}},
+                  fh, indent=1)
 
 
 if __name__ == "__main__":

@@ -1,12 +1,17 @@
 """Optimiser quality on ZDT1/ZDT2, GEO on a sphere, determinism, callback, cancellation, constraints.
 
-Budgets are tuned (not tolerances) so each run takes a few seconds. Two algorithms as published cannot
-reach 2 % of the true hypervolume at these budgets; their tests assert the measured figure with a margin
-(see docs/optimisers.md for the numbers):
-- MOGEO (variant "code") plateaus at about 97-98.5 % (ZDT1) and 97-98 % (ZDT2) at any budget tried,
-  up to the published 200 x 1000; measured here: 0.982 / 0.976.
-- MOPSO 2004 converges slowly (archive g ~ 1.04 after 100k evaluations on ZDT1): measured here
-  0.845 / 0.787 at 30k evaluations; 0.958 / 0.926 at 100k.
+ZDT quality (30 variables, hypervolume at ref (1.1, 1.1) as a fraction of the analytic front's; a
+100-point archive can reach at most 0.9948 (ZDT1) / 0.9918 (ZDT2) with optimally placed points). Budgets
+are the smallest measured (seeds 0-2, docs/optimisers.md) at which the published algorithm passes 0.98:
+- NSGA-II: 20k (ZDT1) / 25k (ZDT2) evaluations, population 100.
+- MOGEO (variant "code"): ZDT1 at population 50 x 20k (0.9846 / 0.9818 / 0.9849).
+- MOPSO 2004: ZDT1 at population 100 x 300k (0.9811 / 0.9812 / 0.9821; the slowest test here, ~16 s).
+Two cases do not reach 0.98 at any budget measured (MOGEO up to 200 x 200k, MOPSO up to 500k); they
+assert the measured figure (seed 0) minus a margin of about one seed-to-seed spread:
+- MOGEO on ZDT2 plateaus at 0.97-0.98 (archive overwrite with weight 1 - CS and the late p_a = 2
+  overshoot: the hypervolume peaks and then declines); measured 0.9764 at 100 x 20k.
+- MOPSO on ZDT2: 0.9564 at 100 x 200k (0.9713 at 500k); its repository spreads unevenly on the concave
+  front (projected onto the true front the archive reaches only ~0.983).
 """
 
 import numpy as np
@@ -22,10 +27,10 @@ MOO = ["mogeo", "mopso", "nsga2"]
 QUALITY = {
     ("nsga2", "zdt1"): (100, 20_000, 0.98),
     ("nsga2", "zdt2"): (100, 25_000, 0.98),
-    ("mogeo", "zdt1"): (100, 20_000, 0.975),  # measured 0.9823 (seed 0); published MOGEO plateaus < 0.985
-    ("mogeo", "zdt2"): (100, 20_000, 0.965),  # measured 0.9764 (seed 0)
-    ("mopso", "zdt1"): (50, 30_000, 0.82),  # measured 0.8453 (seed 0)
-    ("mopso", "zdt2"): (50, 30_000, 0.76),  # measured 0.7871 (seed 0)
+    ("mogeo", "zdt1"): (50, 20_000, 0.98),  # measured 0.9846 (seed 0)
+    ("mogeo", "zdt2"): (100, 20_000, 0.965),  # measured 0.9764 (seed 0); never 0.98 over 3 seeds
+    ("mopso", "zdt1"): (100, 300_000, 0.98),  # measured 0.9811 (seed 0); 0.9521 at 100k
+    ("mopso", "zdt2"): (100, 200_000, 0.945),  # measured 0.9564 (seed 0); 0.9713 at 500k
 }
 PROBLEMS = {"zdt1": ZDT1, "zdt2": ZDT2}
 
