@@ -175,6 +175,36 @@ def evaluate_grid(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]) -> t
     return b.geo.reshape(shape), b.feasible.reshape(shape), b.kci.reshape(shape).astype(np.float32)
 
 
+def _evaluate_box(model: Model, lat: Lattice, box, prev=None):
+    """(geo, feasible, kci, points evaluated) on ``box``; with ``prev`` = (old box ⊆ box, its arrays) only
+    box \\ old is evaluated, as at most 8 slabs: slab (d, side) = old extent on the axes before d, the part
+    of box outside old on axis d, box's extent on the axes after d."""
+    box = [tuple(x) for x in box]
+    if prev is None:
+        g, f, k = evaluate_grid(model, lat, tuple(np.arange(lo, hi) for lo, hi in box))
+        return g, f, k, g.size
+    obox, og, of, ok = prev
+    shape = tuple(hi - lo for lo, hi in box)
+    geo = np.zeros(shape, dtype=bool)
+    feas = np.zeros(shape, dtype=bool)
+    kci = np.full(shape, np.nan, dtype=np.float32)
+    core = tuple(slice(olo - lo, ohi - lo) for (lo, _), (olo, ohi) in zip(box, obox))
+    geo[core], feas[core], kci[core] = og, of, ok
+    n = 0
+    for d in range(4):
+        for lo_d, hi_d in ((box[d][0], obox[d][0]), (obox[d][1], box[d][1])):
+            if hi_d <= lo_d:
+                continue
+            ext = [obox[e] if e < d else ((lo_d, hi_d) if e == d else box[e]) for e in range(4)]
+            if any(hi <= lo for lo, hi in ext):
+                continue
+            g, f, k = evaluate_grid(model, lat, tuple(np.arange(lo, hi) for lo, hi in ext))
+            sl = tuple(slice(lo - b0, hi - b0) for (lo, hi), (b0, _) in zip(ext, box))
+            geo[sl], feas[sl], kci[sl] = g, f, k
+            n += g.size
+    return geo, feas, kci, n
+
+
 def _probe_axes(box, stride: int, offset: int) -> tuple[np.ndarray, ...]:
     axes = []
     for d, (lo, hi) in enumerate(box):
@@ -334,9 +364,11 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
     for d in (1, 2):
         box[d] = [max(box[d][0], 0), min(box[d][1], lat.n_phi)]
     grow = 0
+    prev = None  # (box, geo, feas, kci) of the last evaluation: a grown box evaluates only its new slabs
     while True:
-        geo, feas, kci = evaluate_grid(model, lat, tuple(np.arange(lo, hi) for lo, hi in box))
-        n_eval += geo.size
+        geo, feas, kci, n_new = _evaluate_box(model, lat, box, prev)
+        prev = (tuple(tuple(x) for x in box), geo, feas, kci)
+        n_eval += n_new
         ws = Workspace(lattice=lat, box=tuple(tuple(x) for x in box), geo=geo, feasible=feas, kci=kci,
                        n_evaluated=n_eval, grow_steps=grow)
         faces = ws.touches_faces()

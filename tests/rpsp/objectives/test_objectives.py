@@ -333,3 +333,17 @@ def test_compiled_grid_and_point_kernels_equal_the_numpy_constraints(a, alpha, k
     with np.errstate(all="ignore"):
         cr = evaluate_constraints(m, qr, kin=inverse_kinematics(m, qr), with_kci=kci_min > 0)
     assert np.array_equal(_fast.feasible_fast(m, qr), cr.feasible)
+
+
+def test_grown_box_reuses_its_evaluation_exactly():
+    """A box that grows evaluates only its new slabs; the result equals evaluating the final box afresh."""
+    from rpsp.objectives.workspace import Lattice, evaluate_grid
+    m = make_model(0.5, math.pi / 4, params=NOKCI)
+    res = {"n_h": 24, "n_phi": 32}
+    ws = feasible_set(m, res)
+    assert ws.grow_steps >= 1  # this design's probe box is too small once at this grid
+    lat = Lattice.for_model(m, resolve_resolution(res))
+    g, f, k = evaluate_grid(m, lat, tuple(np.arange(lo, hi) for lo, hi in ws.box))
+    assert np.array_equal(ws.geo, g) and np.array_equal(ws.feasible, f)
+    assert np.array_equal(np.isnan(ws.kci), np.isnan(k)) and np.allclose(ws.kci[g], k[g])
+    assert ws.n_evaluated < 2 * g.size
