@@ -127,14 +127,22 @@ def _legs(h0, h1, h2, X0, X1, X2, Y0, Y1, Y2, a, ca, sa, l_cyl, l_pis, P, TH, S)
 @njit(cache=True, error_model="numpy")
 def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, dirs, pair_i, pair_j, out):
     N = h.shape[0]
-    V = np.zeros((4, 4, 3, 3))    # direction, leg, body (cyl, pis, bl), xyz  (velocities, unit twists)
-    A = np.zeros((10, 4, 3, 3))   # accelerations along all 10 curves
-    TD = np.zeros((4, 4))         # leg rates θ̇ (unit twists)
-    TDD = np.zeros((10, 4))       # leg angular accelerations θ̈
+    # flattened per direction: 36 = leg × body (cyl, pis, bl) × xyz mass-centre terms, then 4 leg rotations
+    MV = np.zeros((4, 40))        # unit-twist velocities, times the body mass (or J_axis for rotations)
+    A = np.zeros((10, 40))        # accelerations along the 10 curves (4 unit twists, 6 pair sums)
+    Q = np.zeros((10, 40))        # the symmetric bilinear acceleration terms a(e_j, e_k), j ≤ k
     T = np.zeros((4, 4, 4))
     P = np.zeros((4, 3, 3, 3))
     TH = np.zeros((4, 2))
     S = np.zeros((4, 3))
+    masses = (m_cyl, m_pis, m_bl)
+    # pair index of (j, k), j ≤ k, in Q: the 4 diagonal curves first, then the 6 pairs in _DIRS order
+    PJK = np.zeros((4, 4), dtype=np.int64)
+    for j in range(4):
+        PJK[j, j] = j
+    for pp in range(6):
+        PJK[pair_i[pp], pair_j[pp]] = 4 + pp
+        PJK[pair_j[pp], pair_i[pp]] = 4 + pp
     for n in range(N):
         R0 = R[n]
         X0 = (R0[0, 0], R0[1, 0], R0[2, 0])
@@ -152,37 +160,29 @@ def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, di
             for leg in range(4):
                 for b in range(3):
                     for c in range(3):
+                        f = 9 * leg + 3 * b + c
                         if k < 4:
-                            V[k, leg, b, c] = P[leg, b, c, 1]
-                        A[k, leg, b, c] = 2.0 * P[leg, b, c, 2]
+                            MV[k, f] = masses[b] * P[leg, b, c, 1]
+                        A[k, f] = 2.0 * P[leg, b, c, 2]
                 if k < 4:
-                    TD[k, leg] = TH[leg, 0]
-                TDD[k, leg] = TH[leg, 1]
-        # assemble T_ijk = Σ m V_i · A_jk + J θ̇_i θ̈_jk, with A_jk from the pair curves
-        masses = (m_cyl, m_pis, m_bl)
+                    MV[k, 36 + leg] = J_axis * TH[leg, 0]
+                A[k, 36 + leg] = TH[leg, 1]
+        # a(e_j, e_j) = A_j; a(e_j, e_k) = ½(A_{j+k} − A_j − A_k) (polarisation)
+        for j in range(4):
+            for f in range(40):
+                Q[j, f] = A[j, f]
+        for pp in range(6):
+            j, kk = pair_i[pp], pair_j[pp]
+            for f in range(40):
+                Q[4 + pp, f] = 0.5 * (A[4 + pp, f] - A[j, f] - A[kk, f])
+        # T_ijk = Σ m V_i · a(e_j, e_k) + J θ̇_i θ̈(e_j, e_k): a (4 × 40)·(40 × 10) product
         for i in range(4):
             for j in range(4):
                 for kk in range(j, 4):
+                    qrow = Q[PJK[j, kk]]
                     acc = 0.0
-                    if j == kk:
-                        for leg in range(4):
-                            for b in range(3):
-                                mb = masses[b]
-                                for c in range(3):
-                                    acc += mb * V[i, leg, b, c] * A[j, leg, b, c]
-                            acc += J_axis * TD[i, leg] * TDD[j, leg]
-                    else:
-                        p = 0
-                        for pp in range(6):
-                            if pair_i[pp] == j and pair_j[pp] == kk:
-                                p = 4 + pp
-                        for leg in range(4):
-                            for b in range(3):
-                                mb = masses[b]
-                                for c in range(3):
-                                    acc += mb * V[i, leg, b, c] * 0.5 * (A[p, leg, b, c] - A[j, leg, b, c]
-                                                                         - A[kk, leg, b, c])
-                            acc += J_axis * TD[i, leg] * 0.5 * (TDD[p, leg] - TDD[j, leg] - TDD[kk, leg])
+                    for f in range(40):
+                        acc += MV[i, f] * qrow[f]
                     T[i, j, kk] = acc
                     T[i, kk, j] = acc
         # symmetrise over i and the (already symmetric) pair j, k
