@@ -75,10 +75,10 @@ def _lin3(ca, X, sa, Y):
 
 
 @njit(cache=True, error_model="numpy")
-def _legs(h0, h1, h2, X0, X1, X2, Y0, Y1, Y2, a, ca, sa, l_cyl, l_pis, P, TH, S):
+def _legs(h0, h1, h2, X0, X1, X2, Y0, Y1, Y2, a, ca, sa, l_cyl, l_pis, P, TH, S, strokes_only=False):
     """Jets of the legs from jets of h and of R's first two columns X, Y (rpsp.geometry.geometry's closed
     form). Writes P[leg, body (cyl, pis, block), xyz, coef] (mass-centre Taylor coefficients, A_i included),
-    TH[leg] = (θ̇, θ̈) about e_i and S[leg, coef] (strokes)."""
+    TH[leg] = (θ̇, θ̈) about e_i and S[leg, coef] (strokes); only S with ``strokes_only``."""
     u0, u1, u2 = _lin3(ca, X0, -sa, Y0), _lin3(ca, X1, -sa, Y1), _lin3(ca, X2, -sa, Y2)
     v0, v1, v2 = _lin3(ca, X0, sa, Y0), _lin3(ca, X1, sa, Y1), _lin3(ca, X2, sa, Y2)
     b10, b11, b12 = _jdiv(a, 0.0, 0.0, u0[0], u1[0], u2[0])
@@ -105,11 +105,13 @@ def _legs(h0, h1, h2, X0, X1, X2, Y0, Y1, Y2, a, ca, sa, l_cyl, l_pis, P, TH, S)
         yy = _jmul(dy[0], dy[1], dy[2], dy[0], dy[1], dy[2])
         zz = _jmul(dz[0], dz[1], dz[2], dz[0], dz[1], dz[2])
         sj = _jsqrt(xx[0] + yy[0] + zz[0], xx[1] + yy[1] + zz[1], xx[2] + yy[2] + zz[2])
+        for j in range(3):
+            S[leg, j] = sj[j]
+        if strokes_only:
+            continue
         fx = _jdiv(dx[0], dx[1], dx[2], sj[0], sj[1], sj[2])
         fy = _jdiv(dy[0], dy[1], dy[2], sj[0], sj[1], sj[2])
         fz = _jdiv(dz[0], dz[1], dz[2], sj[0], sj[1], sj[2])
-        for j in range(3):
-            S[leg, j] = sj[j]
         for c in range(3):
             f = fx if c == 0 else (fy if c == 1 else fz)
             dd = dx if c == 0 else (dy if c == 1 else dz)
@@ -534,6 +536,7 @@ def warmup() -> None:
     constraints_fast(m, q)
     kci_fast(m, q)
     feasible_fast(m, q)
+    subcells_feasible(m, q, np.full(4, 0.01))
     grid_constraints(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     from .objectives.power import maximise_power
     maximise_power(leg_power_tensor_fast(m, q))
@@ -670,9 +673,47 @@ def _refine1(S, u, tol, max_iter, W):
                     s -= L[c, a] * dvec[c]
                 dvec[a] = s / L[a, a]
         else:
-            hn = abs(Ht[0, 0]) + abs(Ht[1, 1]) + abs(Ht[2, 2]) + abs(mu) + 1e-300
+            # saddle-free Newton, as the numpy reference: d = V·diag(1/max(|w|, δ))·Vᵀ·g_t over the tangent
+            # Hessian's eigenpairs (3×3 cyclic Jacobi), an ascent direction with Newton's scaling
+            E = W[6]
+            Vv = W[7]
             for a in range(3):
-                dvec[a] = gt[a] / hn
+                for b in range(3):
+                    E[a, b] = Ht[a, b]
+                    Vv[a, b] = 1.0 if a == b else 0.0
+            for _sweep in range(50):
+                off = E[0, 1] ** 2 + E[0, 2] ** 2 + E[1, 2] ** 2
+                if off <= 1e-30 * (E[0, 0] ** 2 + E[1, 1] ** 2 + E[2, 2] ** 2) + 1e-300:
+                    break
+                for p in range(2):
+                    for q in range(p + 1, 3):
+                        if E[p, q] == 0.0:
+                            continue
+                        th = (E[q, q] - E[p, p]) / (2.0 * E[p, q])
+                        tt = (1.0 if th >= 0 else -1.0) / (abs(th) + np.sqrt(th * th + 1.0))
+                        cc = 1.0 / np.sqrt(tt * tt + 1.0)
+                        ss = tt * cc
+                        for k in range(3):
+                            x, z = E[k, p], E[k, q]
+                            E[k, p] = cc * x - ss * z
+                            E[k, q] = ss * x + cc * z
+                        for k in range(3):
+                            x, z = E[p, k], E[q, k]
+                            E[p, k] = cc * x - ss * z
+                            E[q, k] = ss * x + cc * z
+                        for k in range(3):
+                            x, z = Vv[k, p], Vv[k, q]
+                            Vv[k, p] = cc * x - ss * z
+                            Vv[k, q] = ss * x + cc * z
+            wmax = max(abs(E[0, 0]), abs(E[1, 1]), abs(E[2, 2]))
+            delta = 1e-8 * (wmax + gn) + 1e-300
+            for a in range(3):
+                dvec[a] = 0.0
+            for c in range(3):
+                proj = Vv[0, c] * gt[0] + Vv[1, c] * gt[1] + Vv[2, c] * gt[2]
+                coef = proj / max(abs(E[c, c]), delta)
+                for a in range(3):
+                    dvec[a] += coef * Vv[a, c]
         dn = np.sqrt(dvec[0] ** 2 + dvec[1] ** 2 + dvec[2] ** 2)
         if dn < 1e-13:  # stationary to rounding
             break
@@ -860,8 +901,9 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
 @njit(cache=True, error_model="numpy")
 def _cond_ratio(J):
     """σ_min/σ_max of a 4×4 matrix by one-sided Jacobi (Hestenes) rotations: singular values to high
-    relative accuracy, in registers (a LAPACK call per 4×4 matrix costs more than the rest of the kernel)."""
-    A = J.copy()
+    relative accuracy, in registers (a LAPACK call per 4×4 matrix costs more than the rest of the kernel).
+    J is scratch: it is rotated in place (no allocation per pose)."""
+    A = J
     for sweep in range(30):
         rotated = False
         for p in range(3):
@@ -909,7 +951,8 @@ def _kci1(h, X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J):
         wz = 1.0 if k == 3 else 0.0
         X1 = _cross(wx, wy, wz, X0)
         Y1 = _cross(wx, wy, wz, Y0)
-        _legs(h, 1.0 if k == 0 else 0.0, 0.0, X0, X1, zero3, Y0, Y1, zero3, a, ca, sa, l_cyl, l_pis, P, TH, S)
+        _legs(h, 1.0 if k == 0 else 0.0, 0.0, X0, X1, zero3, Y0, Y1, zero3, a, ca, sa, l_cyl, l_pis, P, TH, S,
+              True)
         for leg in range(4):
             J[leg, k] = S[leg, 1]
     for i in range(4):
@@ -987,6 +1030,43 @@ def _points_kernel(q, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min,
         if ok and kci_min > 0:
             ok = not (_kci1(q[n, 0], X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
         feas[n] = ok
+
+
+@njit(cache=True, error_model="numpy")
+def _subcells_kernel(qc, step, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis, feas):
+    """Feasibility at the 2⁴ points qc[n] ± ¼·step per axis (offset bits h, φx, φy, φz, h most significant),
+    generated here: no (N, 16, 4) pose array (a fresh array of that size costs more in page faults here than
+    the constraints)."""
+    cos_g = np.cos(gamma_max)
+    V = np.zeros((1, 7), dtype=np.bool_)
+    joint = np.zeros((1, 4))
+    P = np.zeros((4, 3, 3, 3))
+    TH = np.zeros((4, 2))
+    S = np.zeros((4, 3))
+    J = np.zeros((4, 4))
+    for n in range(qc.shape[0]):
+        for o in range(16):
+            h = qc[n, 0] + (0.25 if (o >> 3) & 1 else -0.25) * step[0]
+            px = qc[n, 1] + (0.25 if (o >> 2) & 1 else -0.25) * step[1]
+            py = qc[n, 2] + (0.25 if (o >> 1) & 1 else -0.25) * step[2]
+            pz = qc[n, 3] + (0.25 if o & 1 else -0.25) * step[3]
+            X, Y, Z = _frame(np.sin(px), np.cos(px), np.sin(py), np.cos(py), np.sin(pz), np.cos(pz))
+            ok, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
+            if ok and kci_min > 0:
+                ok = not (_kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
+            feas[n, o] = ok
+
+
+def subcells_feasible(model, qc: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """(N, 16) bool: every constraint at the 16 points qc ± ¼·step (offset o: bit 3 h, 2 φx, 1 φy, 0 φz set
+    → +¼; the order of ``np.meshgrid(*[[-¼, ¼]]*4, indexing="ij")``)."""
+    qc = np.ascontiguousarray(qc, dtype=float)
+    out = np.empty((qc.shape[0], 16), dtype=np.bool_)
+    _subcells_kernel(qc, np.ascontiguousarray(step, dtype=float), float(model.a), float(np.cos(model.alpha)),
+                     float(np.sin(model.alpha)), float(model.s_min), float(model.s_max), float(model.b_min),
+                     float(model.b_max), float(model.gamma_max), float(model.kci_min), float(model.l_cyl),
+                     float(model.l_pis), out)
+    return out
 
 
 def feasible_fast(model, q: np.ndarray) -> np.ndarray:

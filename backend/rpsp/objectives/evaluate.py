@@ -123,16 +123,18 @@ def _fmt_q(q) -> str:
     return f"(h={q[0]:.3f} m, φx={q[1]:.3f}, φy={q[2]:.3f}, φz={q[3]:.3f} rad)"
 
 
-def _subpoint_feasible(model: Model, q: np.ndarray) -> np.ndarray:
-    """Feasibility (every constraint of eq. 96c-g) at arbitrary poses, compiled when numba is available."""
+def _subcells_feasible(model: Model, qb: np.ndarray, step: np.ndarray, offs: np.ndarray) -> np.ndarray:
+    """(n, 16) feasibility (every constraint of eq. 96c-g) at the points qb[n] + offs[o]·step, compiled when
+    numba is available (the kernel generates the points in ``offs``' order)."""
     from .. import _fast
-    if len(q) == 0:
-        return np.zeros(0, dtype=bool)
+    if len(qb) == 0:
+        return np.zeros((0, len(offs)), dtype=bool)
     if _fast.HAVE_NUMBA:
-        return _fast.feasible_fast(model, q)
+        return _fast.subcells_feasible(model, qb, step)
     from ..kinematics import evaluate_constraints
+    q = (qb[:, None, :] + offs[None] * step).reshape(-1, 4)
     with np.errstate(all="ignore"):
-        return evaluate_constraints(model, q, with_kci=model.kci_min > 0).feasible
+        return evaluate_constraints(model, q, with_kci=model.kci_min > 0).feasible.reshape(-1, len(offs))
 
 
 #: λ_pt in boundary cells: "centroid" (default) one λ per cell with an infeasible centre, at the centroid of
@@ -154,15 +156,18 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, boun
     offs = np.array(np.meshgrid(*[[-0.25, 0.25]] * 4, indexing="ij")).reshape(4, -1).T  # (16, 4)
     step = np.array([lat.dh, lat.dphi, lat.dphi, lat.dphi])
     qb = ws.cell_poses(B)
-    q_sub = (qb[:, None, :] + offs[None] * step).reshape(-1, 4)
-    feas_sub = _subpoint_feasible(model, q_sub).reshape(-1, len(offs))
+    feas_sub = _subcells_feasible(model, qb, step, offs)  # (n_boundary, 16)
     frac_b = feas_sub.mean(axis=1)
     centre_b = F[B]
     q_c = ws.feasible_poses()
     outside = ~centre_b & (frac_b > 0)
+
+    def sub_poses(rows, sel):  # the selected sub-points of boundary cells ``rows`` (no (n, 16, 4) array)
+        r, o = np.nonzero(sel)
+        return qb[rows[r]] + offs[o] * step
+
     if boundary_lambda == "subpoints":
-        sub_sel = (feas_sub & outside[:, None]).reshape(-1)
-        q_o = q_sub[sub_sel]
+        q_o = sub_poses(np.arange(len(qb)), feas_sub & outside[:, None])
         w_o = np.full(len(q_o), 1.0 / len(offs))
     else:
         fo = feas_sub[outside]
@@ -176,8 +181,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, boun
         bad = np.flatnonzero(~np.isfinite(lam_o))
         rows = np.flatnonzero(outside)[bad]
         sel = feas_sub[rows]
-        qs = q_sub.reshape(-1, len(offs), 4)[rows][sel]
-        lam_s = lambda_pt(model, qs, D=D, convention=convention)
+        lam_s = lambda_pt(model, sub_poses(rows, sel), D=D, convention=convention)
         owner = np.repeat(np.arange(len(rows)), sel.sum(axis=1))
         lam_o[bad] = np.bincount(owner, weights=lam_s, minlength=len(rows)) / sel.sum(axis=1)
     # weights: interior feasible centres 1; boundary cells with a feasible centre their fraction (λ of the

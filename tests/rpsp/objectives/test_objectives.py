@@ -333,6 +333,15 @@ def test_compiled_grid_and_point_kernels_equal_the_numpy_constraints(a, alpha, k
     with np.errstate(all="ignore"):
         cr = evaluate_constraints(m, qr, kin=inverse_kinematics(m, qr), with_kci=kci_min > 0)
     assert np.array_equal(_fast.feasible_fast(m, qr), cr.feasible)
+    # the 16 sub-points of a cell, generated inside the kernel in meshgrid order
+    step = np.array([lat.dh, lat.dphi, lat.dphi, lat.dphi])
+    offs = np.array(np.meshgrid(*[[-0.25, 0.25]] * 4, indexing="ij")).reshape(4, -1).T
+    qs = (qr[:500, None, :] + offs[None] * step).reshape(-1, 4)
+    with np.errstate(all="ignore"):
+        cs = evaluate_constraints(m, qs, kin=inverse_kinematics(m, qs), with_kci=kci_min > 0)
+    assert np.array_equal(_fast.subcells_feasible(m, qr[:500], step).reshape(-1), cs.feasible)
+    if kci_min > 0.1:
+        assert (cs.violated[:, 7] & ~cs.violated[:, :7].any(axis=1)).any()  # KCI alone rejects some
 
 
 def test_grown_box_reuses_its_evaluation_exactly():
@@ -347,3 +356,17 @@ def test_grown_box_reuses_its_evaluation_exactly():
     assert np.array_equal(ws.geo, g) and np.array_equal(ws.feasible, f)
     assert np.array_equal(np.isnan(ws.kci), np.isnan(k)) and np.allclose(ws.kci[g], k[g])
     assert ws.n_evaluated < 2 * g.size
+
+
+def test_compiled_maximiser_escapes_a_saddle_like_the_numpy_reference():
+    """Regression: where the tangent Hessian is not negative definite the compiled refinement once took a
+    crudely scaled gradient step, stalled, and returned a non-stationary point 0.7-0.8 % below λ_pt (2 of
+    64,628 poses of (0.5, π/4) at 24×32). It now takes the saddle-free Newton step of the numpy reference."""
+    m = make_model(0.5, math.pi / 4, params=NOKCI)
+    q = np.array([[1.97761333, -0.01939255, 0.44602859, 0.64965033],
+                  [2.01182667, -0.01939255, 0.44602859, 0.64965033]])
+    S = leg_power_tensor(m, q)
+    r, ref = maximise_power(S), maximise_power(S, backend="numpy")
+    assert np.all(r.residual < 1e-8)
+    assert np.allclose(r.lam, ref.lam, rtol=1e-12)
+    assert np.allclose(r.lam, [0.8776147, 0.87476681], rtol=1e-6)
