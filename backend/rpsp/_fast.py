@@ -761,17 +761,8 @@ def _monomial_coeffs(S, C):
                     m += 1
 
 
-@njit(cache=True, fastmath=True)
-def _max_abs(x):
-    """max |x_k| as a branch-free (vectorised) reduction; x is finite here (P at unit directions)."""
-    mx = 0.0
-    for k in range(x.shape[0]):
-        mx = max(mx, abs(x[k]))
-    return mx
-
-
 @njit(cache=True, error_model="numpy")
-def _maximise_kernel(S, U, PK, NB, n_starts, tol, max_iter, cos_sep, restart_ratio, lam, nu, resid):
+def _maximise_kernel(S, U, PK, K0, NB, n_starts, tol, max_iter, cos_sep, restart_ratio, lam, nu, resid):
     """Refinement and restarts per pose, given P at the K design directions (PK (N, K), one BLAS product).
     A restart starts only from a discrete local maximum of |P| (not below any design neighbour NB[k],
     padded with −1), so directions on the flank of a basin already climbed are not refined again."""
@@ -793,13 +784,11 @@ def _maximise_kernel(S, U, PK, NB, n_starts, tol, max_iter, cos_sep, restart_rat
             thr = -np.inf if s == 0 else restart_ratio * best_P
             kbest = -1
             abest = -np.inf
-            if s == 0:  # the plain argmax: one vectorised pass for the value, one to find it
-                mx = _max_abs(Pk)
-                for kk in range(K):
-                    if abs(Pk[kk]) == mx:
-                        kbest = kk
-                        abest = mx
-                        break
+            if s == 0:  # the plain argmax of |P|, K0 (numpy's SIMD argmax over the chunk)
+                kbest = K0[n]
+                abest = abs(Pk[kbest])
+                if not np.isfinite(abest):
+                    kbest = -1
             for kk in range(K if s > 0 else 0):
                 a = abs(Pk[kk])
                 if a <= abest or a <= thr:
@@ -886,6 +875,7 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
     C = np.empty((N, 20))
     _monomial_coeffs(S, C)
     PK = np.empty((min(N, MAXIMISE_CHUNK), M.shape[1]))
+    AK = np.empty_like(PK)
     n_starts = int(min(n_starts, 8))
     cos_sep = float(np.cos(separation))
     with _one_blas_thread():
@@ -893,7 +883,9 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
             s1 = min(N, s0 + MAXIMISE_CHUNK)
             pk = PK[:s1 - s0]
             np.matmul(C[s0:s1], M, out=pk)
-            _maximise_kernel(S[s0:s1], U, pk, NB, n_starts, float(tol), int(max_iter), cos_sep,
+            ak = np.abs(pk, out=AK[:s1 - s0])
+            k0 = ak.argmax(axis=1)
+            _maximise_kernel(S[s0:s1], U, pk, k0, NB, n_starts, float(tol), int(max_iter), cos_sep,
                              float(restart_ratio), lam[s0:s1], nu[s0:s1], res[s0:s1])
     return lam, nu, res
 

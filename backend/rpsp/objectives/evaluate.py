@@ -22,7 +22,7 @@ POWER_CHUNK = 8192
 CONVENTIONS = ("twist", "euler")
 VOLUME_MODES = ("4d", "literal")
 #: Bumped whenever this package changes a number; part of every design cache key.
-OBJECTIVES_VERSION = "3"
+OBJECTIVES_VERSION = "4"
 ESTIMATORS = ("supersampled", "centres")
 #: Angle cells per axis of an orientation slice (:func:`orientation_slice`).
 SLICE_N_PHI_MIN, SLICE_N_PHI_MAX = 4, 96
