@@ -229,6 +229,18 @@ def test_convergence_settles():
     assert dV[1] < dV[0] + 0.01 and dG[1] < dG[0] + 0.01
 
 
+def test_presets_meet_their_accuracy_against_the_reference():
+    """`standard` within 2 %, `fine` within 0.5 % of the reference (the mean of the 48×64, 48×72 and 56×80
+    grids) in V_T and Γ_pt, here for (0.96, 0.69) with the default KCI filter (every Table I design and ten
+    random ones are in docs/objectives.md, from benchmarks/convergence_table.py)."""
+    m = make_model(0.96, 0.69)
+    ref = [evaluate_design(m, {"n_h": n_h, "n_phi": n_phi}) for n_h, n_phi in ((48, 64), (48, 72), (56, 80))]
+    V, G = np.mean([e.volume for e in ref]), np.mean([e.gamma_pt for e in ref])
+    std, fine = evaluate_design(m, "standard"), evaluate_design(m, "fine")
+    assert abs(std.volume / V - 1) < 0.02 and abs(std.gamma_pt / G - 1) < 0.02
+    assert abs(fine.volume / V - 1) < 0.005 and abs(fine.gamma_pt / G - 1) < 0.005
+
+
 # --- slices and sweep ----------------------------------------------------------------------------
 
 def test_lambda_slice_and_orientation_workspace():
