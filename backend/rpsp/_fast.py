@@ -1036,13 +1036,23 @@ def _subcells_kernel(qc, step, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max,
     TH = np.zeros((4, 2))
     S = np.zeros((4, 3))
     J = np.zeros((4, 4))
+    # sin(φ ± δ) = sin φ cos δ ± cos φ sin δ, cos(φ ± δ) = cos φ cos δ ∓ sin φ sin δ with δ = ¼ step: three
+    # sine/cosine pairs per cell instead of 48
+    cdx, sdx = np.cos(0.25 * step[1]), np.sin(0.25 * step[1])
+    cdy, sdy = np.cos(0.25 * step[2]), np.sin(0.25 * step[2])
+    cdz, sdz = np.cos(0.25 * step[3]), np.sin(0.25 * step[3])
     for n in range(qc.shape[0]):
+        sx0, cx0 = np.sin(qc[n, 1]), np.cos(qc[n, 1])
+        sy0, cy0 = np.sin(qc[n, 2]), np.cos(qc[n, 2])
+        sz0, cz0 = np.sin(qc[n, 3]), np.cos(qc[n, 3])
         for o in range(16):
             h = qc[n, 0] + (0.25 if (o >> 3) & 1 else -0.25) * step[0]
-            px = qc[n, 1] + (0.25 if (o >> 2) & 1 else -0.25) * step[1]
-            py = qc[n, 2] + (0.25 if (o >> 1) & 1 else -0.25) * step[2]
-            pz = qc[n, 3] + (0.25 if o & 1 else -0.25) * step[3]
-            X, Y, Z = _frame(np.sin(px), np.cos(px), np.sin(py), np.cos(py), np.sin(pz), np.cos(pz))
+            gx = 1.0 if (o >> 2) & 1 else -1.0
+            gy = 1.0 if (o >> 1) & 1 else -1.0
+            gz = 1.0 if o & 1 else -1.0
+            X, Y, Z = _frame(sx0 * cdx + gx * cx0 * sdx, cx0 * cdx - gx * sx0 * sdx,
+                             sy0 * cdy + gy * cy0 * sdy, cy0 * cdy - gy * sy0 * sdy,
+                             sz0 * cdz + gz * cz0 * sdz, cz0 * cdz - gz * sz0 * sdz)
             ok, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
             if ok and kci_min > 0:
                 ok = not (_kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
