@@ -26,7 +26,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="timings are the best of this many runs")
     args = ap.parse_args()
     print(f"cores: {os.cpu_count()}")
-    print("\n| design | preset | KCI | cells | evaluated poses | wall s | constraints+box s | λ_pt s |")
+    print("\n| design | preset | KCI | cells | evaluated poses | wall s | feasible set s | boundary supersampling + λ_pt s |")
     print("|---|---|---|---|---|---|---|---|")
     for preset in args.presets.split(","):
         for name, (a, al) in TABLE_I_DESIGNS.items():
