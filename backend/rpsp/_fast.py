@@ -535,7 +535,6 @@ def warmup() -> None:
     dynamics_terms_fast(m, q, q * 0.1, q * 0.1)
     constraints_fast(m, q)
     kci_fast(m, q)
-    feasible_fast(m, q)
     subcells_feasible(m, q, np.full(4, 0.01))
     grid_constraints(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     from .objectives.power import maximise_power
@@ -968,6 +967,13 @@ def _kci_kernel(q, a, ca, sa, l_cyl, l_pis, out):
 
 
 @njit(cache=True, error_model="numpy")
+def _scratch():
+    """Per-kernel scratch of _cons1 and _kci1: V (1, 7), joint (1, 4), P, TH, S (legs' jets), J (4, 4)."""
+    return (np.zeros((1, 7), dtype=np.bool_), np.zeros((1, 4)), np.zeros((4, 3, 3, 3)), np.zeros((4, 2)),
+            np.zeros((4, 3)), np.zeros((4, 4)))
+
+
+@njit(cache=True, error_model="numpy")
 def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis,
                  geo, feas, kci):
     """Every constraint on the product grid hs × px × py × pz (sines and cosines per axis computed once):
@@ -976,12 +982,7 @@ def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_ma
     sx, cx = np.sin(px), np.cos(px)
     sy, cy = np.sin(py), np.cos(py)
     sz, cz = np.sin(pz), np.cos(pz)
-    V = np.zeros((1, 7), dtype=np.bool_)
-    joint = np.zeros((1, 4))
-    P = np.zeros((4, 3, 3, 3))
-    TH = np.zeros((4, 2))
-    S = np.zeros((4, 3))
-    J = np.zeros((4, 4))
+    V, joint, P, TH, S, J = _scratch()
     for i in range(hs.shape[0]):
         h = hs[i]
         for j in range(px.shape[0]):
@@ -1006,36 +1007,12 @@ def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_ma
 
 
 @njit(cache=True, error_model="numpy")
-def _points_kernel(q, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis, feas):
-    """Every constraint (KCI ≥ kci_min included) at poses q: feasible or not, nothing else reported."""
-    cos_g = np.cos(gamma_max)
-    V = np.zeros((1, 7), dtype=np.bool_)
-    joint = np.zeros((1, 4))
-    P = np.zeros((4, 3, 3, 3))
-    TH = np.zeros((4, 2))
-    S = np.zeros((4, 3))
-    J = np.zeros((4, 4))
-    for n in range(q.shape[0]):
-        X, Y, Z = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
-                         np.cos(q[n, 3]))
-        ok, _ = _cons1(q[n, 0], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
-        if ok and kci_min > 0:
-            ok = not (_kci1(q[n, 0], X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
-        feas[n] = ok
-
-
-@njit(cache=True, error_model="numpy")
 def _subcells_kernel(qc, step, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis, feas):
     """Feasibility at the 2⁴ points qc[n] ± ¼·step per axis (offset bits h, φx, φy, φz, h most significant),
     generated here: no (N, 16, 4) pose array (a fresh array of that size costs more in page faults here than
     the constraints)."""
     cos_g = np.cos(gamma_max)
-    V = np.zeros((1, 7), dtype=np.bool_)
-    joint = np.zeros((1, 4))
-    P = np.zeros((4, 3, 3, 3))
-    TH = np.zeros((4, 2))
-    S = np.zeros((4, 3))
-    J = np.zeros((4, 4))
+    V, joint, P, TH, S, J = _scratch()
     # sin(φ ± δ) = sin φ cos δ ± cos φ sin δ, cos(φ ± δ) = cos φ cos δ ∓ sin φ sin δ with δ = ¼ step: three
     # sine/cosine pairs per cell instead of 48
     cdx, sdx = np.cos(0.25 * step[1]), np.sin(0.25 * step[1])
@@ -1068,16 +1045,6 @@ def subcells_feasible(model, qc: np.ndarray, step: np.ndarray) -> np.ndarray:
                      float(np.sin(model.alpha)), float(model.s_min), float(model.s_max), float(model.b_min),
                      float(model.b_max), float(model.gamma_max), float(model.kci_min), float(model.l_cyl),
                      float(model.l_pis), out)
-    return out
-
-
-def feasible_fast(model, q: np.ndarray) -> np.ndarray:
-    """(N,) bool: every constraint of eq. 96c-g holds (KCI computed only when model.kci_min > 0)."""
-    q = np.ascontiguousarray(q, dtype=float)
-    out = np.empty(q.shape[0], dtype=np.bool_)
-    _points_kernel(q, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)), float(model.s_min),
-                   float(model.s_max), float(model.b_min), float(model.b_max), float(model.gamma_max),
-                   float(model.kci_min), float(model.l_cyl), float(model.l_pis), out)
     return out
 
 

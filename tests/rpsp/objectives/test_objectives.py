@@ -339,13 +339,9 @@ def test_compiled_grid_and_point_kernels_equal_the_numpy_constraints(a, alpha, k
     k = kci.reshape(-1)
     assert np.allclose(k[ref_geo], c.kci[ref_geo], rtol=1e-5, atol=1e-7)  # float32 storage
     assert np.all(np.isnan(k[~ref_geo]))
-    # arbitrary (off-lattice) poses through the sub-point kernel
+    # the 16 sub-points of off-lattice cells, generated inside the kernel in meshgrid order
     rng = np.random.default_rng(5)
     qr = q[rng.choice(len(q), 3000)] + rng.uniform(-0.5, 0.5, (3000, 4)) * [lat.dh, lat.dphi, lat.dphi, lat.dphi]
-    with np.errstate(all="ignore"):
-        cr = evaluate_constraints(m, qr, kin=inverse_kinematics(m, qr), with_kci=kci_min > 0)
-    assert np.array_equal(_fast.feasible_fast(m, qr), cr.feasible)
-    # the 16 sub-points of a cell, generated inside the kernel in meshgrid order
     step = np.array([lat.dh, lat.dphi, lat.dphi, lat.dphi])
     offs = np.array(np.meshgrid(*[[-0.25, 0.25]] * 4, indexing="ij")).reshape(4, -1).T
     qs = (qr[:500, None, :] + offs[None] * step).reshape(-1, 4)
