@@ -447,10 +447,16 @@ def _frame(sx, cx, sy, cy, sz, cz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n, want_angles):
+def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n, want_angles,
+           want_excess=False):
     """Eqs. 96c-f at one pose: writes V[n, 0..6] (rpsp.kinematics.CONSTRAINT_NAMES[:7]) and, if
-    ``want_angles``, the joint angles joint[n, :]; returns (every one holds, tilt or NaN). The angle limits
-    are tested on cosines (angle > γ ⟺ cos < cos γ), so arccos runs only for the reported angles."""
+    ``want_angles``, the joint angles joint[n, :]; returns (every one holds, tilt or NaN, excess). The angle
+    limits are tested on cosines (angle > γ ⟺ cos < cos γ), so arccos runs only for reported angles.
+    With ``want_excess`` the excess is rpsp.objectives.workspace.violation_measure's sum of normalised
+    excesses (strokes over s_max − s_min, slider offsets over b_max − b_min, angles over γ_max, 1 + (−r·e)
+    per undefined slider), before its "0 where geometrically feasible" rule; else 0."""
+    gamma = np.arccos(cos_g) if want_excess else 0.0
+    ex = 0.0
     u = (ca * X[0] - sa * Y[0], ca * X[1] - sa * Y[1], ca * X[2] - sa * Y[2])
     v = (ca * X[0] + sa * Y[0], ca * X[1] + sa * Y[1], ca * X[2] + sa * Y[2])
     for j in range(7):
@@ -468,11 +474,15 @@ def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n
         V[n, 4] = True
     p1y, p1z = b1 * u[1], b1 * u[2]
     p2x, p2z = b2 * v[0], b2 * v[2]
+    if want_excess:
+        ex += max(0.0, np.arccos(ct) - gamma) / gamma
     for leg in range(4):
         if (leg % 2 == 0 and not def1) or (leg % 2 == 1 and not def2):
             if want_angles:
                 joint[n, leg] = np.nan
             V[n, 6] = True
+            if want_excess:
+                ex += 1.0 + max(0.0, -(u[0] if leg % 2 == 0 else v[1]))
             continue
         if leg == 0:
             dx, dy, dz = 0.0, p1y, h + p1z
@@ -492,11 +502,18 @@ def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n
             V[n, 6] = True
         if want_angles:
             joint[n, leg] = np.arccos(cj)
+        if want_excess:
+            b = b1 if leg % 2 == 0 else b2
+            ex += (max(0.0, s_min - s) + max(0.0, s - s_max)) / (s_max - s_min)
+            ex += (max(0.0, b_min - b) + max(0.0, b - b_max)) / (b_max - b_min)
+            ja = np.arccos(cj)
+            if np.isfinite(ja):
+                ex += max(0.0, ja - gamma) / gamma
     ok = True
     for j in range(7):
         if V[n, j]:
             ok = False
-    return ok, (np.arccos(ct) if want_angles else np.nan)
+    return ok, (np.arccos(ct) if want_angles else np.nan), ex
 
 
 @njit(cache=True, error_model="numpy")
@@ -507,7 +524,8 @@ def _constraints_kernel(q, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, V, 
     for n in range(N):
         X, Y, Z = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
                          np.cos(q[n, 3]))
-        _, tilt[n] = _cons1(q[n, 0], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n, True)
+        _, tilt[n], _ = _cons1(q[n, 0], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n,
+                               True)
 
 
 def constraints_fast(model, q: np.ndarray):
@@ -536,6 +554,7 @@ def warmup() -> None:
     constraints_fast(m, q)
     kci_fast(m, q)
     subcells_feasible(m, q, np.full(4, 0.01))
+    grid_violations(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     grid_constraints(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     from .objectives.power import maximise_power
     maximise_power(leg_power_tensor_fast(m, q))
@@ -994,8 +1013,8 @@ def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_ma
                         ok = False
                     else:
                         X, Y, Z = _frame(sx[j], cx[j], sy[m], cy[m], sz[k], cz[k])
-                        ok, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0,
-                                       False)
+                        ok, _, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint,
+                                          0, False)
                     geo[i, j, m, k] = ok
                     if ok:
                         kc = _kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J)
@@ -1030,7 +1049,7 @@ def _subcells_kernel(qc, step, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max,
             X, Y, Z = _frame(sx0 * cdx + gx * cx0 * sdx, cx0 * cdx - gx * sx0 * sdx,
                              sy0 * cdy + gy * cy0 * sdy, cy0 * cdy - gy * sy0 * sdy,
                              sz0 * cdz + gz * cz0 * sdz, cz0 * cdz - gz * sz0 * sdz)
-            ok, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
+            ok, _, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
             if ok and kci_min > 0:
                 ok = not (_kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
             feas[n, o] = ok
@@ -1046,6 +1065,38 @@ def subcells_feasible(model, qc: np.ndarray, step: np.ndarray) -> np.ndarray:
                      float(model.b_max), float(model.gamma_max), float(model.kci_min), float(model.l_cyl),
                      float(model.l_pis), out)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _violation_grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, V, viol):
+    """On the product grid (flattened, h slowest): V (n, 7) violated constraints and the violation
+    measure (0 where geometrically feasible, else ≥ 1e-12), for the report of a geometrically empty design."""
+    cos_g = np.cos(gamma_max)
+    joint = np.zeros((1, 4))
+    n = 0
+    for i in range(hs.shape[0]):
+        for j in range(px.shape[0]):
+            sx, cx = np.sin(px[j]), np.cos(px[j])
+            for m in range(py.shape[0]):
+                sy, cy = np.sin(py[m]), np.cos(py[m])
+                for k in range(pz.shape[0]):
+                    X, Y, Z = _frame(sx, cx, sy, cy, np.sin(pz[k]), np.cos(pz[k]))
+                    ok, _, ex = _cons1(hs[i], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n,
+                                       False, True)
+                    viol[n] = 0.0 if ok else max(ex, 1e-12)
+                    n += 1
+
+
+def grid_violations(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray):
+    """(violated (n, 7), violation measure (n,)) on the product grid, flattened in C order (h slowest)."""
+    n = len(hs) * len(px) * len(py) * len(pz)
+    V = np.empty((n, 7), dtype=np.bool_)
+    viol = np.empty(n)
+    f = [np.ascontiguousarray(x, dtype=float) for x in (hs, px, py, pz)]
+    _violation_grid_kernel(*f, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)),
+                           float(model.s_min), float(model.s_max), float(model.b_min), float(model.b_max),
+                           float(model.gamma_max), V, viol)
+    return V, viol
 
 
 def grid_constraints(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray):

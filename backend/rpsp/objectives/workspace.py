@@ -205,6 +205,23 @@ def _evaluate_box(model: Model, lat: Lattice, box, prev=None):
     return geo, feas, kci, n
 
 
+def probe_violations(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]):
+    """(q (n, 4), violated (n, len(CONSTRAINT_NAMES)) without KCI, violation measure (n,)) on the product
+    of lattice index vectors ``axes``, in C order: compiled when numba is available (tested equal to
+    :func:`violation_measure` on the numpy kinematics), else through :func:`evaluate_points`."""
+    ii, jj, ll, kk = (np.asarray(a, dtype=np.int64) for a in axes)
+    grids = np.meshgrid(ii, jj, ll, kk, indexing="ij")
+    idx = np.stack([g.reshape(-1) for g in grids], axis=1)
+    if not _fast.HAVE_NUMBA:
+        pb = evaluate_points(model, lat, idx, with_violation=True)
+        return pb.q, pb.violated, pb.violation
+    q = np.stack([lat.h(idx[:, 0]), lat.phi_xy(idx[:, 1]), lat.phi_xy(idx[:, 2]), lat.phi_z(idx[:, 3])], axis=1)
+    V7, viol = _fast.grid_violations(model, lat.h(ii), lat.phi_xy(jj), lat.phi_xy(ll), lat.phi_z(kk))
+    violated = np.zeros((len(q), len(CONSTRAINT_NAMES)), dtype=bool)
+    violated[:, :GEO] = V7
+    return q, violated, viol
+
+
 def _probe_axes(box, stride: int, offset: int) -> tuple[np.ndarray, ...]:
     axes = []
     for d, (lo, hi) in enumerate(box):
@@ -346,14 +363,13 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
             found = (np.stack([axes[d][hit[:, d]] for d in range(4)], axis=1), st)
             break
         # nothing geometrically feasible: the closest probe pose and its violations, for the report
-        pidx = _probe_indices(nominal, st, off)
-        pb = evaluate_points(model, lat, pidx, with_violation=True)
-        k = int(np.argmin(pb.violation))
-        if best is None or pb.violation[k] < best["violation"]:
-            best = {"violation": float(pb.violation[k]), "q": pb.q[k].tolist(),
-                    "violated": [n for n, v in zip(CONSTRAINT_NAMES, pb.violated[k]) if v],
-                    "counts": {n: int(c) for n, c in zip(CONSTRAINT_NAMES, pb.violated.sum(axis=0))},
-                    "n_probe": int(len(pidx))}
+        q_p, violated, violation = probe_violations(model, lat, axes)
+        k = int(np.argmin(violation))
+        if best is None or violation[k] < best["violation"]:
+            best = {"violation": float(violation[k]), "q": q_p[k].tolist(),
+                    "violated": [n for n, v in zip(CONSTRAINT_NAMES, violated[k]) if v],
+                    "counts": {n: int(c) for n, c in zip(CONSTRAINT_NAMES, violated.sum(axis=0))},
+                    "n_probe": int(len(q_p))}
         if st == 1:
             break
     if found is None:

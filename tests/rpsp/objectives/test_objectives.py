@@ -378,3 +378,23 @@ def test_compiled_maximiser_escapes_a_saddle_like_the_numpy_reference():
     assert np.all(r.residual < 1e-8)
     assert np.allclose(r.lam, ref.lam, rtol=1e-12)
     assert np.allclose(r.lam, [0.8776147, 0.87476681], rtol=1e-6)
+
+
+@pytest.mark.parametrize("a, alpha", [(1.464, 0.325), (0.776, 0.0), (1.2, 1.5), (0.83, 0.46)])
+def test_compiled_probe_violations_equal_the_numpy_measure(a, alpha):
+    """The report of a geometrically empty design (closest probe pose, violated constraints, infeasibility
+    for the optimisers' G) comes from a compiled kernel; it equals violation_measure on numpy kinematics."""
+    from rpsp import _fast
+    from rpsp.objectives.workspace import Lattice, _probe_axes, probe_violations
+    if not _fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    m = make_model(a, alpha)
+    lat = Lattice.for_model(m, resolve_resolution(COARSE))
+    axes = _probe_axes(lat.nominal_box(), 2, 1)
+    q, violated, viol = probe_violations(m, lat, axes)
+    grids = np.meshgrid(*axes, indexing="ij")
+    pb = evaluate_points(m, lat, np.stack([g.reshape(-1) for g in grids], axis=1), with_violation=True)
+    assert np.allclose(q, pb.q, rtol=0, atol=0)
+    assert np.array_equal(violated, pb.violated)
+    assert np.allclose(viol, pb.violation, rtol=1e-12, atol=1e-11)
+    assert (viol > 0).sum() > 100
