@@ -154,12 +154,13 @@ def report(runs, front, ref, design: bool, title: str):
             rows.append((budget, f"{algo} ({len(rs)})", _ms(col("hv_fraction")), _ms(col("hv_fraction_union")),
                          _ms(col("igd")), _ms(col("igd_union")), _ms(col("wall_s"), "{:.1f}"),
                          _ms(col("cpu_s"), "{:.1f}"), f"{np.mean(eps):,.1f}", f"{np.mean(uniq):,.0f}"))
-        if "mopso" in fronts and "mogeo" in fronts:
-            pairs = [(p, m) for p, m in zip(fronts["mopso"], fronts["mogeo"]) if len(p) and len(m)]
-            rows.append((budget, "C(MOPSO,MOGEO)", _ms([coverage(p, m) for p, m in pairs], "{:.2f}"),
-                         "", "", "", "", "", "", ""))
-            rows.append((budget, "C(MOGEO,MOPSO)", _ms([coverage(m, p) for p, m in pairs], "{:.2f}"),
-                         "", "", "", "", "", "", ""))
+        names = {"mogeo": "MOGEO", "mopso": "MOPSO", "nsga2": "NSGA-II"}
+        for a, b in (("mopso", "mogeo"), ("mogeo", "mopso"), ("nsga2", "mogeo"), ("mogeo", "nsga2"),
+                     ("nsga2", "mopso"), ("mopso", "nsga2")):
+            if a in fronts and b in fronts:  # paired by seed
+                pairs = [(A, B) for A, B in zip(fronts[a], fronts[b]) if len(A) and len(B)]
+                rows.append((budget, f"C({names[a]},{names[b]})",
+                             _ms([coverage(A, B) for A, B in pairs], "{:.2f}"), "", "", "", "", "", "", ""))
     head = ("budget", "algorithm (seeds)", "HV / HV_sweep", "HV / HV_union", "IGD (sweep)", "IGD (union)",
             "wall s", "CPU s", "evals/CPU s", "unique evals")
     widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
