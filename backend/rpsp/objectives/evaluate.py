@@ -245,6 +245,16 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
         gamma = float(np.mean(lam))
     else:
         volume, gamma, lam, resid = _supersampled(model, ws, D, convention, unit)
+        if not volume > 0:
+            # every feasible centre is a boundary cell none of whose 2⁴ sub-points is feasible: the set is
+            # thinner than this lattice resolves (e.g. a KCI-limited sliver); a result, not 1/0
+            reason = (f"resolution: {n} cell centre(s) are feasible but none of their 2⁴ sub-points at "
+                      f"{res.n_h}×{res.n_phi}: the feasible set is thinner than this grid resolves (largest "
+                      f"KCI {ws.kci_max:.4g}); evaluate at a finer resolution")
+            return DesignEvaluation(volume=0.0, inv_volume=None, gamma_pt=None, n_feasible=0, h_range=None,
+                                    kci_max=ws.kci_max, empty=True, empty_reason=reason, infeasibility=1e-12,
+                                    wall_s=time.perf_counter() - t0,
+                                    workspace=ws if keep_workspace else None, **common)
     return DesignEvaluation(volume=float(volume), inv_volume=1.0 / volume, gamma_pt=gamma, n_feasible=n,
                             h_range=(float(q[:, 0].min()), float(q[:, 0].max())), kci_max=ws.kci_max,
                             empty=False, empty_reason=None, infeasibility=0.0, wall_s=time.perf_counter() - t0,

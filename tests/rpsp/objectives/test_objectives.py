@@ -398,3 +398,14 @@ def test_compiled_probe_violations_equal_the_numpy_measure(a, alpha):
     assert np.array_equal(violated, pb.violated)
     assert np.allclose(viol, pb.violation, rtol=1e-12, atol=1e-11)
     assert (viol > 0).sum() > 100
+
+
+def test_a_sliver_thinner_than_the_grid_is_an_empty_result_not_a_division_by_zero():
+    """Regression (found by the optimiser benchmark): (0.879, 0.820) with the KCI filter has 4 feasible cell
+    centres at `coarse` but no feasible sub-point, so the supersampled V_T is 0; 1/V_T raised
+    ZeroDivisionError. It is now an empty result that says why, with a small positive infeasibility."""
+    e = evaluate_design(make_model(0.879, 0.820), COARSE)
+    assert e.empty and e.volume == 0.0 and e.inv_volume is None and e.gamma_pt is None
+    assert 0 < e.infeasibility < 1e-6
+    assert e.empty_reason.startswith("resolution:") and "finer resolution" in e.empty_reason
+    assert e.to_dict()["inv_volume"] is None
