@@ -4,9 +4,10 @@ Default problem: the paper's design problem (eq. 94) at resolution ``coarse``, p
 ``--kci off`` (``params={"kci_min": 0.0}``, the KCI filter off; the default) or ``--kci preset`` (the
 preset's own ``kci_min`` = 0.05, filter on), against the front of a ``--sweep-n`` x ``--sweep-n`` grid of
 designs (the grid ``rpsp.objectives.sweep`` evaluates, mirror symmetry in alpha included; evaluated here
-through the same ``DesignProblem``). A non-empty design whose supersampled volume is 0 (``evaluate_design``
-raises ``ZeroDivisionError`` computing 1/V; seen with the KCI filter on) counts as an empty, barely
-infeasible design (infeasibility 1e-9); such designs are listed in the JSON.
+through the same ``DesignProblem``). A design with feasible cell centres but no feasible sub-point (a sliver
+thinner than the grid; seen with the KCI filter on) is an empty result of ``evaluate_design`` with
+infeasibility 1e-12 (the runs of 2026-12-14 predate that fix and caught its ZeroDivisionError as
+infeasibility 1e-9); such designs are listed in the JSON.
 ``--problem zdt1|zdt2`` runs the same comparison on ZDT (30 variables) against the analytic front.
 
 For every budget and algorithm it prints, as mean ± std over the seeds: the hypervolume as a fraction of
@@ -54,9 +55,8 @@ def make_problem(args):
 
     def evaluate_fn(designs):
         """evaluate_design per design, memoised on the exact (a, alpha) (the evaluation is deterministic;
-        optimisers re-evaluate identical designs, e.g. clamped at a bound or a converged eagle). A
-        non-empty workspace whose supersampled volume is 0 (1/V divides by zero inside rpsp.objectives)
-        is reported as an empty, barely infeasible design."""
+        optimisers re-evaluate identical designs, e.g. clamped at a bound or a converged eagle). Designs
+        empty only because the set is thinner than the grid (reason "resolution: ...") are recorded."""
         from rpsp.model import make_model
         from rpsp.objectives import evaluate_design
 
@@ -64,13 +64,11 @@ def make_problem(args):
         for a, al in designs:
             key = (float(a), float(al))
             if key not in cache:
-                try:
-                    ev = evaluate_design(make_model(key[0], key[1], "default", params), "coarse")
-                    cache[key] = {"empty": bool(ev.empty), "infeasibility": float(ev.infeasibility),
-                                  "inv_volume": ev.inv_volume, "gamma_pt": ev.gamma_pt}
-                except ZeroDivisionError:
+                ev = evaluate_design(make_model(key[0], key[1], "default", params), "coarse")
+                cache[key] = {"empty": bool(ev.empty), "infeasibility": float(ev.infeasibility),
+                              "inv_volume": ev.inv_volume, "gamma_pt": ev.gamma_pt}
+                if ev.empty and (ev.empty_reason or "").startswith("resolution:"):
                     zero_volume.append(key)
-                    cache[key] = {"empty": True, "infeasibility": 1e-9, "inv_volume": None, "gamma_pt": None}
             out.append(cache[key])
         return out
 
