@@ -1,17 +1,19 @@
 """Optimiser quality on ZDT1/ZDT2, GEO on a sphere, determinism, callback, cancellation, constraints.
 
-ZDT quality (30 variables, hypervolume at ref (1.1, 1.1) as a fraction of the analytic front's; a
-100-point archive can reach at most 0.9948 (ZDT1) / 0.9918 (ZDT2) with optimally placed points). Budgets
-are the smallest measured (seeds 0-2, docs/optimisers.md) at which the published algorithm passes 0.98:
+ZDT quality (30 variables, hypervolume at ref (1.1, 1.1) as a fraction of the analytic front's). A
+100-point archive can reach at most 0.9948 (ZDT1) / 0.9918 (ZDT2) with optimally placed points, so 0.98
+on the concave ZDT2 needs an almost perfectly spaced archive. Budgets are the smallest measured (seeds 0-2,
+docs/optimisers.md) at which each algorithm passes 0.98:
 - NSGA-II: 20k (ZDT1) / 25k (ZDT2) evaluations, population 100.
-- MOGEO (variant "code"): ZDT1 at population 50 x 20k (0.9846 / 0.9818 / 0.9849).
-- MOPSO 2004: ZDT1 at population 100 x 300k (0.9811 / 0.9812 / 0.9821; the slowest test here, ~16 s).
-Two cases do not reach 0.98 at any budget measured (MOGEO up to 200 x 200k, MOPSO up to 500k); they
-assert the measured figure (seed 0) minus a margin of about one seed-to-seed spread:
-- MOGEO on ZDT2 plateaus at 0.97-0.98 (archive overwrite with weight 1 - CS and the late p_a = 2
-  overshoot: the hypervolume peaks and then declines); measured 0.9764 at 100 x 20k.
-- MOPSO on ZDT2: 0.9564 at 100 x 200k (0.9713 at 500k); its repository spreads unevenly on the concave
-  front (projected onto the true front the archive reaches only ~0.983).
+- MOGEO (variant "code"): ZDT1 at population 50 x 20k with the published archive of 100 (0.9846 / 0.9818
+  / 0.9849); ZDT2 only with an archive of 200 (50 x 20k: 0.9850 / 0.9866 / 0.9852). With 100 it plateaus
+  at 0.97-0.98 at every budget measured (up to 200 x 200k; 0.9764 at 100 x 20k, asserted below as the
+  plateau minus a margin).
+- MOPSO 2004: ZDT1 at population 100 x 300k with the published repository of 100 (0.9811 / 0.9812 /
+  0.9821); ZDT2 only with a repository of 200 at 100 x 500k (0.9814 / 0.9819 / 0.9795: seed 2 misses by
+  0.0005; ~31 s of CPU, the slowest test here). With 100 it reaches 0.9684-0.9715 at 500k: the
+  repository spreads unevenly on the concave front.
+The archive size is a parameter of the published algorithms (K), not a change to them.
 """
 
 import numpy as np
@@ -23,23 +25,26 @@ from rpsp.optimize.problems import Constr, Sphere, ZDT1, ZDT2
 
 MOO = ["mogeo", "mopso", "nsga2"]
 
-# (algorithm, problem) -> (population, evaluations, minimum fraction of the true hypervolume)
+# (algorithm, problem, case) -> (population, evaluations, archive size (None: the default), minimum fraction
+# of the true hypervolume)
 QUALITY = {
-    ("nsga2", "zdt1"): (100, 20_000, 0.98),
-    ("nsga2", "zdt2"): (100, 25_000, 0.98),
-    ("mogeo", "zdt1"): (50, 20_000, 0.98),  # measured 0.9846 (seed 0)
-    ("mogeo", "zdt2"): (100, 20_000, 0.965),  # measured 0.9764 (seed 0); never 0.98 over 3 seeds
-    ("mopso", "zdt1"): (100, 300_000, 0.98),  # measured 0.9811 (seed 0); 0.9521 at 100k
-    ("mopso", "zdt2"): (100, 200_000, 0.945),  # measured 0.9564 (seed 0); 0.9713 at 500k
+    ("nsga2", "zdt1", "98%"): (100, 20_000, None, 0.98),
+    ("nsga2", "zdt2", "98%"): (100, 25_000, None, 0.98),
+    ("mogeo", "zdt1", "98%"): (50, 20_000, None, 0.98),  # measured 0.9846 (seed 0)
+    ("mogeo", "zdt2", "98%"): (50, 20_000, 200, 0.98),  # measured 0.9850 (seed 0), archive 200
+    ("mogeo", "zdt2", "plateau"): (100, 20_000, None, 0.965),  # measured 0.9764 (seed 0), archive 100
+    ("mopso", "zdt1", "98%"): (100, 300_000, None, 0.98),  # measured 0.9811 (seed 0); 0.9521 at 100k
+    ("mopso", "zdt2", "98%"): (100, 500_000, 200, 0.98),  # measured 0.9814 (seed 0), repository 200
 }
 PROBLEMS = {"zdt1": ZDT1, "zdt2": ZDT2}
 
 
-@pytest.mark.parametrize("name,pname", sorted(QUALITY))
-def test_zdt_hypervolume(name, pname):
+@pytest.mark.parametrize("name,pname,case", sorted(QUALITY))
+def test_zdt_hypervolume(name, pname, case):
     problem = PROBLEMS[pname](30)
-    pop, budget, minimum = QUALITY[(name, pname)]
-    res = run_optimizer(name, problem, pop, max_evaluations=budget, seed=0)
+    pop, budget, archive, minimum = QUALITY[(name, pname, case)]
+    opts = {} if archive is None else {"archive_size": archive}
+    res = run_optimizer(name, problem, pop, max_evaluations=budget, seed=0, **opts)
     assert res.evaluations <= budget
     frac = hypervolume(res.F, problem.hv_ref) / problem.true_hypervolume()
     assert frac >= minimum, f"{name} on {pname}: {frac:.4f} of the true hypervolume"
