@@ -578,9 +578,9 @@ def _cubic(S, u):
 
 @njit(cache=True, error_model="numpy")
 def _refine1(S, u, tol, max_iter, W):
-    """Riemannian Newton ascent of P(u) = S(u,u,u) on S³ with backtracking (gradient ascent where the
-    tangent Hessian is not negative definite). Returns (P, residual, iterations); u is updated in place.
-    W (8, 4, 4) is scratch space (no allocation per call: a heap allocation costs as much as an iteration)."""
+    """Riemannian Newton ascent of P(u) = S(u,u,u) on S³ with backtracking (the saddle-free Newton step of
+    the numpy reference where the tangent Hessian is not negative definite). Returns (P, residual,
+    iterations); u is updated in place. W (8, 4, 4) is the caller's scratch space."""
     g = W[0, 0]
     cand = W[0, 1]
     v = W[0, 2]
@@ -657,7 +657,7 @@ def _refine1(S, u, tol, max_iter, W):
                         s += B[i, a] * H[i, j] * B[j, b]
                     s -= mu * B[i, a] * B[i, b]
                 Ht[a, b] = s
-        # Cholesky of −Ht: negative definite → Newton step, else gradient step
+        # Cholesky of −Ht: negative definite → Newton step, else the saddle-free step below
         for a in range(4):
             for b in range(4):
                 L[a, b] = 0.0
@@ -780,7 +780,7 @@ def _monomial_coeffs(S, C):
 
 
 @njit(cache=True, error_model="numpy")
-def _maximise_kernel(S, U, PK, K0, NB, n_starts, tol, max_iter, cos_sep, restart_ratio, lam, nu, resid):
+def _maximise_kernel(S, U, PK, K0, NB, n_starts, tol, max_iter, cos_sep, restart_ratio, lam, nu, resid, iters):
     """Refinement and restarts per pose, given P at the K design directions (PK (N, K), one BLAS product).
     A restart starts only from a discrete local maximum of |P| (not below any design neighbour NB[k],
     padded with −1), so directions on the flank of a basin already climbed are not refined again."""
@@ -799,51 +799,51 @@ def _maximise_kernel(S, U, PK, K0, NB, n_starts, tol, max_iter, cos_sep, restart
             # the best design direction farther than the separation from every maximiser found so far,
             # and (for a restart) above restart_ratio × the best maximum: the threshold is tested first,
             # so the distance test runs only for the few directions that pass it
-            thr = -np.inf if s == 0 else restart_ratio * best_P
             kbest = -1
-            abest = -np.inf
             if s == 0:  # the plain argmax of |P|, K0 (numpy's SIMD argmax over the chunk)
-                kbest = K0[n]
-                abest = abs(Pk[kbest])
-                if not np.isfinite(abest):
-                    kbest = -1
-            for kk in range(K if s > 0 else 0):
-                a = abs(Pk[kk])
-                if a <= abest or a <= thr:
-                    continue
-                excluded = False
-                for f in range(nf):
-                    d = (found[f, 0] * U[kk, 0] + found[f, 1] * U[kk, 1] + found[f, 2] * U[kk, 2]
-                         + found[f, 3] * U[kk, 3])
-                    if abs(d) > cos_sep:
-                        excluded = True
-                        break
-                if excluded:
-                    continue
-                if s > 0:
-                    for jn in range(NB.shape[1]):
+                if np.isfinite(Pk[K0[n]]):
+                    kbest = K0[n]
+            else:
+                thr = restart_ratio * best_P
+                abest = -np.inf
+                for kk in range(K):
+                    a = abs(Pk[kk])
+                    if a <= abest or a <= thr:
+                        continue
+                    excluded = False
+                    for f in range(nf):
+                        d = (found[f, 0] * U[kk, 0] + found[f, 1] * U[kk, 1] + found[f, 2] * U[kk, 2]
+                             + found[f, 3] * U[kk, 3])
+                        if abs(d) > cos_sep:
+                            excluded = True
+                            break
+                    if excluded:
+                        continue
+                    for jn in range(NB.shape[1]):  # a discrete local maximum of |P| only
                         j = NB[kk, jn]
                         if j < 0:
                             break
                         if abs(Pk[j]) > a:
                             excluded = True
                             break
-                if not excluded:
-                    abest = a
-                    kbest = kk
+                    if not excluded:
+                        abest = a
+                        kbest = kk
             if kbest < 0:
                 break
             sg = 1.0 if Pk[kbest] >= 0 else -1.0
             for i in range(4):
                 u[i] = sg * U[kbest, i]
             if s == 0:
-                P, r, _ = _refine1(Sn, u, tol, max_iter, W)
+                P, r, it = _refine1(Sn, u, tol, max_iter, W)
             else:
                 # a restart: a few Newton steps settle its basin (quadratic convergence); refine fully
                 # only if it climbs above the best maximum so far
-                P, r, _ = _refine1(Sn, u, tol, 6, W)
+                P, r, it = _refine1(Sn, u, tol, 6, W)
                 if P > best_P and r > tol:
-                    P, r, _ = _refine1(Sn, u, tol, max_iter, W)
+                    P, r, it2 = _refine1(Sn, u, tol, max_iter, W)
+                    it += it2
+            iters[0] = max(iters[0], it)
             if P > best_P:
                 best_P = P
                 best_r = r
@@ -882,7 +882,8 @@ def _one_blas_thread():
 def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndarray, n_starts: int, tol: float,
                         max_iter: int, separation: float, restart_ratio: float):
     """(λ on the unit sphere, maximiser, residual) per pose: compiled twin of the objectives' maximiser.
-    The global search C (chunk, 20) @ M (20, K) is a BLAS product (about 10× faster than a compiled loop)."""
+    The global search C (chunk, 20) @ M (20, K) is a BLAS product (0.25 µs per pose single-threaded; the
+    compiled loops tried took 0.9-1.7 µs). Returns (λ, maximiser, residual, most refinement iterations)."""
     S = np.ascontiguousarray(S, dtype=float)
     N = S.shape[0]
     U = np.ascontiguousarray(U)
@@ -896,6 +897,7 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
     AK = np.empty_like(PK)
     n_starts = int(min(n_starts, 8))
     cos_sep = float(np.cos(separation))
+    iters = np.zeros(1, dtype=np.int64)
     with _one_blas_thread():
         for s0 in range(0, N, MAXIMISE_CHUNK):
             s1 = min(N, s0 + MAXIMISE_CHUNK)
@@ -904,8 +906,8 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
             ak = np.abs(pk, out=AK[:s1 - s0])
             k0 = ak.argmax(axis=1)
             _maximise_kernel(S[s0:s1], U, pk, k0, NB, n_starts, float(tol), int(max_iter), cos_sep,
-                             float(restart_ratio), lam[s0:s1], nu[s0:s1], res[s0:s1])
-    return lam, nu, res
+                             float(restart_ratio), lam[s0:s1], nu[s0:s1], res[s0:s1], iters)
+    return lam, nu, res, int(iters[0])
 
 
 @njit(cache=True, error_model="numpy")
@@ -974,12 +976,8 @@ def _kci1(h, X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J):
 
 @njit(cache=True, error_model="numpy")
 def _kci_kernel(q, a, ca, sa, l_cyl, l_pis, out):
-    N = q.shape[0]
-    P = np.zeros((4, 3, 3, 3))
-    TH = np.zeros((4, 2))
-    S = np.zeros((4, 3))
-    J = np.zeros((4, 4))
-    for n in range(N):
+    _, _, P, TH, S, J = _scratch()
+    for n in range(q.shape[0]):
         X0, Y0, _ = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
                            np.cos(q[n, 3]))
         out[n] = _kci1(q[n, 0], X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J)

@@ -137,19 +137,15 @@ def _subcells_feasible(model: Model, qb: np.ndarray, step: np.ndarray, offs: np.
         return evaluate_constraints(model, q, with_kci=model.kci_min > 0).feasible.reshape(-1, len(offs))
 
 
-#: λ_pt in boundary cells: "centroid" (default) one λ per cell with an infeasible centre, at the centroid of
-#: its feasible sub-points; "subpoints" λ at every feasible sub-point (4× the evaluations, same order).
-BOUNDARY_LAMBDA = ("centroid", "subpoints")
-
-
-def _supersampled(model: Model, ws, D: float, convention: str, unit: float, boundary_lambda: str = "centroid"):
+def _supersampled(model: Model, ws, D: float, convention: str, unit: float):
     """V_T and Γ_pt with the boundary cells supersampled: each cell whose feasibility differs from an axis
     neighbour is evaluated at the 2⁴ points (±¼ cell per axis) of a twice finer lattice and counts the
     fraction of them that are feasible. Point sampling stays unbiased; the boundary, where a plain count of
     cell centres is quantised by whole layers, gets the finer lattice. λ_pt is evaluated at every feasible
     cell centre (a boundary cell with a feasible centre weighs it by its fraction) and, for a boundary cell
-    whose centre is infeasible, at the centroid of its feasible sub-points (midpoint rule on the feasible
-    part; ``boundary_lambda="subpoints"``: at each feasible sub-point, weight 1/16)."""
+    whose centre is infeasible, once at the centroid of its feasible sub-points, weighted by its fraction
+    (midpoint rule on the feasible part; λ at every feasible sub-point instead moved Γ_pt by ≤ 0.15 % on
+    Table I for 4× the evaluations, docs/objectives.md)."""
     lat = ws.lattice
     B = ws.boundary_cells()
     F = ws.feasible
@@ -166,17 +162,13 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, boun
         r, o = np.nonzero(sel)
         return qb[rows[r]] + offs[o] * step
 
-    if boundary_lambda == "subpoints":
-        q_o = sub_poses(np.arange(len(qb)), feas_sub & outside[:, None])
-        w_o = np.full(len(q_o), 1.0 / len(offs))
-    else:
-        fo = feas_sub[outside]
-        q_o = qb[outside] + (fo @ offs) / fo.sum(axis=1)[:, None] * step
-        w_o = frac_b[outside]
+    fo = feas_sub[outside]
+    q_o = qb[outside] + (fo @ offs) / fo.sum(axis=1)[:, None] * step
+    w_o = frac_b[outside]
     lam_all, _, resid_all = lambda_pt(model, np.concatenate([q_c, q_o]), D=D, convention=convention,
                                       return_details=True)
     lam_c, lam_o = lam_all[:len(q_c)], lam_all[len(q_c):]
-    if boundary_lambda == "centroid" and len(lam_o) and not np.all(np.isfinite(lam_o)):
+    if len(lam_o) and not np.all(np.isfinite(lam_o)):
         # a centroid outside the set where λ is undefined: that cell's feasible sub-points instead
         bad = np.flatnonzero(~np.isfinite(lam_o))
         rows = np.flatnonzero(outside)[bad]
@@ -185,7 +177,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, boun
         owner = np.repeat(np.arange(len(rows)), sel.sum(axis=1))
         lam_o[bad] = np.bincount(owner, weights=lam_s, minlength=len(rows)) / sel.sum(axis=1)
     # weights: interior feasible centres 1; boundary cells with a feasible centre their fraction (λ of the
-    # centre); the other boundary cells their fraction (λ at their centroid) or 1/16 per feasible sub-point
+    # centre); the other boundary cells their fraction (λ at their centroid)
     Fb = np.zeros_like(F, dtype=float)
     Fb[B] = frac_b
     w_c = np.where(B[F], Fb[F], 1.0)

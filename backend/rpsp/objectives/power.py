@@ -9,10 +9,9 @@ global search. The maximiser:
    evaluated for every pose as one matrix product ``C (N, 20) @ M (20, K)`` of the 20 cubic monomials'
    coefficients with the monomials of the directions.
 2. **Refinement.** The best direction, and up to ``n_starts − 1`` further discrete local maxima of the
-   design values, are refined per pose by Riemannian Newton on S³
-   (KKT system of eq. 88), safeguarded by shifted symmetric higher-order power iteration (SS-HOPM, which
-   increases P monotonically) whenever a Newton step does not increase P, until the tangential gradient
-   ‖∇P − (∇P·ν)ν‖ (eq. 89: ∇P = 2λν) is below ``tol``·‖∇P‖.
+   design values, are refined per pose by saddle-free Riemannian Newton on S³ (KKT system of eq. 88;
+   |eigenvalues| of the tangent Hessian, so every step ascends) with backtracking, until the tangential
+   gradient ‖∇P − (∇P·ν)ν‖ (eq. 89: ∇P = 2λν) is below ``tol``·‖∇P‖.
 
 λ_pt(D) = D³·max_{‖u‖=1} P(u).
 """
@@ -148,7 +147,7 @@ class PowerMaximum:
     lam: np.ndarray        # (N,) λ_pt = D³·max P on the unit sphere (W)
     nu: np.ndarray         # (N, 4) maximiser with ‖ν‖ = D
     residual: np.ndarray   # (N,) relative tangential gradient at the maximiser
-    iterations: int
+    iterations: int        # most refinement iterations any pose needed
 
 
 def _tangent_basis(u: np.ndarray) -> np.ndarray:
@@ -238,10 +237,9 @@ def maximise_power(S: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float 
     Start 1 is the best design direction. Start k+1 is the best design direction that is a discrete local
     maximum of |P| (not below any design neighbour within ``NEIGHBOUR_ANGLE``; the flank of a basin
     already climbed is not a new basin) and lies farther than ``separation`` rad from the maximisers found
-    so far, refined only for the poses where its value
-    exceeds ``restart_ratio`` times the best maximum found so far (a basin whose best design direction is
-    that far below cannot hold the global maximum for the design's covering radius; checked against a
-    100,000-direction dense search in the tests).
+    so far, refined only for the poses where its value exceeds ``restart_ratio`` times the best maximum found
+    so far (a basin whose best design direction is that far below cannot hold the global maximum for the
+    design's covering radius; checked against a 100,000-direction dense search in the tests).
 
     ``backend="auto"`` runs the same algorithm compiled (:func:`rpsp._fast.maximise_power_fast`, per pose in
     registers) when numba is available; ``backend="numpy"`` is this vectorised reference.
@@ -255,9 +253,10 @@ def maximise_power(S: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float 
     if N == 0:
         return PowerMaximum(np.zeros(0), np.zeros((0, 4)), np.zeros(0), 0)
     if backend != "numpy" and _fast.HAVE_NUMBA:
-        lam, u, res = _fast.maximise_power_fast(S, search_directions(n_rotations), _monomial_matrix(n_rotations),
-                                                _neighbours(n_rotations), n_starts, tol, max_iter, separation, restart_ratio)
-        return PowerMaximum(lam=lam * D ** 3, nu=u * D, residual=res, iterations=max_iter)
+        lam, u, res, iters = _fast.maximise_power_fast(S, search_directions(n_rotations),
+                                                       _monomial_matrix(n_rotations), _neighbours(n_rotations),
+                                                       n_starts, tol, max_iter, separation, restart_ratio)
+        return PowerMaximum(lam=lam * D ** 3, nu=u * D, residual=res, iterations=iters)
     U = search_directions(n_rotations)
     C = monomial_coefficients(S)
     Pk = C @ _monomial_matrix(n_rotations)  # (N, K) on the hemisphere

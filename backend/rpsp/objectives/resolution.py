@@ -32,10 +32,11 @@ class Resolution:
         return self.n_h * self.n_phi ** 3
 
 
-#: Presets chosen from the convergence study (docs/objectives.md; reference: the mean of the 48×64, 48×72
-#: and 56×80 grids): ``standard`` is within 0.93 % of it in V_T and Γ_pt for every Table I design (1.51 % over
-#: ten random designs), ``fine`` within 0.35 % (0.62 %). 24×32 was the first ``standard``: it aliases with the
-#: thin high-λ_pt fins of (0.5, π/4) (Γ_pt −2.6 %) and missed 2 % on a random design.
+#: Presets chosen from the convergence study (benchmarks/convergence_table.py, docs/objectives.md; reference:
+#: the mean of the 48×64, 48×72 and 56×80 grids): ``standard`` is within 0.93 % of it in V_T and Γ_pt for
+#: every Table I design (1.40 % over 29 designs with ten random ones), ``fine`` within 0.35 % (0.62 %). 24×32
+#: was the first ``standard``: it aliases with the thin high-λ_pt fins of (0.5, π/4) (Γ_pt −2.63 %) and
+#: missed 2 % on a random design (2.37 %).
 RESOLUTIONS: dict[str, Resolution] = {
     "coarse": Resolution(12, 16),
     "standard": Resolution(24, 36),

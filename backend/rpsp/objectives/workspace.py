@@ -13,9 +13,10 @@ Lattice (for a :class:`~rpsp.objectives.resolution.Resolution` (n_h, n_phi)):
 
 Algorithm: a probe on every ``stride``-th lattice point over the nominal box (h in the nominal range,
 φz ∈ π/4 ± (π/2 + γ_max)) locates the poses that meet every constraint but KCI ("geometric" feasibility);
-their index bounding box, dilated by one stride, is evaluated point by point in chunks of ``CHUNK`` poses.
-If any geometrically feasible point lies on an h or φz face of the box, that face is pushed out by a
-stride and the box re-evaluated, so on return **no feasible cell lies on the outer layer** of the box in
+their index bounding box, dilated by one stride, is evaluated by one compiled kernel over the lattice
+(:func:`evaluate_grid`; numpy in chunks of ``CHUNK`` poses without numba). If any geometrically feasible
+point lies on a face of the box that could still move out, that face is pushed out by a stride and only
+the new slabs are evaluated, so on return **no feasible cell lies on the outer layer** of the box in
 h or φz, nor on a φx or φy face other than the proven bound ±γ_max. The check covers every component the
 probe touched;
 a component smaller than the probe spacing that the probe misses entirely would be missed (the probe is
@@ -82,6 +83,12 @@ class Lattice:
     def cell_volume(self) -> float:
         return self.dh * self.dphi ** 3
 
+    def poses(self, idx: np.ndarray) -> np.ndarray:
+        """(n, 4) cell-centre poses [h, φx, φy, φz] of the lattice indices ``idx`` (n, 4)."""
+        idx = np.asarray(idx)
+        return np.stack([self.h(idx[:, 0]), self.phi_xy(idx[:, 1]), self.phi_xy(idx[:, 2]),
+                         self.phi_z(idx[:, 3])], axis=1)
+
     def nominal_box(self) -> tuple[tuple[int, int], ...]:
         kz = min(int(math.ceil((math.pi / 2 + self.gamma) / self.dphi)), self.k_limit)
         return ((max(0, self.i_min), self.n_h), (0, self.n_phi), (0, self.n_phi), (-kz, kz))
@@ -128,11 +135,7 @@ def evaluate_points(model: Model, lat: Lattice, idx: np.ndarray, with_violation:
     cos φx·cos φy < cos γ_max are not sent to the core (they violate eq. 96d) unless ``with_violation``."""
     idx = np.asarray(idx, dtype=np.int64).reshape(-1, 4)
     n = idx.shape[0]
-    q = np.empty((n, 4))
-    q[:, 0] = lat.h(idx[:, 0])
-    q[:, 1] = lat.phi_xy(idx[:, 1])
-    q[:, 2] = lat.phi_xy(idx[:, 2])
-    q[:, 3] = lat.phi_z(idx[:, 3])
+    q = lat.poses(idx)
     geo = np.zeros(n, dtype=bool)
     feas = np.zeros(n, dtype=bool)
     kci = np.full(n, np.nan)
@@ -215,7 +218,7 @@ def probe_violations(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]):
     if not _fast.HAVE_NUMBA:
         pb = evaluate_points(model, lat, idx, with_violation=True)
         return pb.q, pb.violated, pb.violation
-    q = np.stack([lat.h(idx[:, 0]), lat.phi_xy(idx[:, 1]), lat.phi_xy(idx[:, 2]), lat.phi_z(idx[:, 3])], axis=1)
+    q = lat.poses(idx)
     V7, viol = _fast.grid_violations(model, lat.h(ii), lat.phi_xy(jj), lat.phi_xy(ll), lat.phi_z(kk))
     violated = np.zeros((len(q), len(CONSTRAINT_NAMES)), dtype=bool)
     violated[:, :GEO] = V7
@@ -277,17 +280,11 @@ class Workspace:
 
     def cell_poses(self, mask: np.ndarray) -> np.ndarray:
         """(n, 4) cell-centre poses of the box cells selected by ``mask`` (box-shaped bool), lattice order."""
-        ii = np.argwhere(mask) + np.array([lo for lo, _ in self.box])
-        lat = self.lattice
-        return np.stack([lat.h(ii[:, 0]), lat.phi_xy(ii[:, 1]), lat.phi_xy(ii[:, 2]), lat.phi_z(ii[:, 3])], axis=1)
+        return self.lattice.poses(np.argwhere(mask) + np.array([lo for lo, _ in self.box]))
 
     def feasible_poses(self) -> np.ndarray:
         """(n, 4) poses of the feasible cells (cell centres), in lattice order."""
-        if self.feasible is None:
-            return np.zeros((0, 4))
-        ii = np.argwhere(self.feasible) + np.array([lo for lo, _ in self.box])
-        lat = self.lattice
-        return np.stack([lat.h(ii[:, 0]), lat.phi_xy(ii[:, 1]), lat.phi_xy(ii[:, 2]), lat.phi_z(ii[:, 3])], axis=1)
+        return np.zeros((0, 4)) if self.feasible is None else self.cell_poses(self.feasible)
 
     def axes(self) -> tuple[np.ndarray, ...]:
         """Cell-centre coordinates along each axis of the box: (h, φx, φy, φz)."""
