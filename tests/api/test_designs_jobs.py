@@ -129,8 +129,19 @@ def test_optimize_job_matches_direct_run(client):
     assert again["cache_misses"] == 0 and again["pareto"] == res["pareto"]
 
 
-def test_cancel_running_job_and_errors(client):
-    spec = {"kind": "optimize", "algorithm": "mopso", "population": 6, "iterations": 3, "seed": 11,
+@pytest.fixture(scope="module")
+def long_job_client():
+    """A client whose caps allow a job long enough to be cancelled while it runs (200 iterations: seconds;
+    the 3 iterations of the default caps took ~0.1 s once the objectives were sped up, a race)."""
+    app = create_app(make_settings(max_iterations=200, max_evaluations=2_000))
+    with TestClient(app) as c:
+        yield c
+    app.state.services.close()
+
+
+def test_cancel_running_job_and_errors(long_job_client):
+    client = long_job_client
+    spec = {"kind": "optimize", "algorithm": "mopso", "population": 6, "iterations": 200, "seed": 11,
             "resolution": {"n_h": 6, "n_phi": 5}}
     job = client.post("/api/v1/jobs", json=spec).json()
     r = client.delete(f"/api/v1/jobs/{job['id']}")

@@ -79,7 +79,9 @@ def test_worker_sigkill_mid_sweep_is_recovered(redis_factory, stack_factory, wai
     w1 = st.worker("w1")
     api = st.api()
     n_a, n_alpha = 3, 3
-    res_kill = {"n_h": 8, "n_phi": 10}  # ~1 s per design: the kill lands mid-sweep
+    # 0.05-1.5 s per design (5.4 s for the nine, measured 2026-12-14 after the objectives' speed-ups; 8×10
+    # took 0.28 s for all nine and finished before the kill): the kill lands mid-sweep
+    res_kill = {"n_h": 40, "n_phi": 56}
     r = _post(api, "/jobs", {"kind": "sweep", "n_a": n_a, "n_alpha": n_alpha, "resolution": res_kill,
                              "bounds": {"a": [0.7, 1.1], "alpha": [0.3, 0.9]}})
     job_id = r.json()["id"]
