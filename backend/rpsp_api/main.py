@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
@@ -37,6 +38,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        if settings.warm_start:  # before uvicorn listens: /health answers only once the service is warm
+            from starlette.concurrency import run_in_threadpool
+
+            print(f"rpsp API: warming up ({settings.processes} + {settings.processes} pool processes) ...",
+                  file=sys.stderr, flush=True)
+            print(f"rpsp API: {await run_in_threadpool(services.warm_up)}", file=sys.stderr, flush=True)
+        services.start_watchdog()  # Redis mode: re-sends the missing tasks of jobs that stopped moving
         yield
         services.close()
 

@@ -50,7 +50,13 @@ def make_celery(settings: Settings, main: str = "rpsp"):
         broker_connection_retry_on_startup=True,
         broker_connection_max_retries=None,
         broker_channel_error_retry=True,
-        worker_cancel_long_running_tasks_on_connection_loss=True,
+        # False: a task running when the broker connection drops (a Redis restart) runs to its end. True made
+        # Celery terminate it and announce the cancellation to the result backend -- the same Redis, still
+        # down -- which raised before the request was marked cancelled, so the terminated task was handled as
+        # revoked and its message acknowledged (deleted) once Redis was back: the job waited forever for its
+        # chunk. Now nothing is terminated; the task's ack (or, if the ack is lost, the visibility timeout's
+        # redelivery of an idempotent chunk) settles the message.
+        worker_cancel_long_running_tasks_on_connection_loss=False,
         worker_send_task_events=False,
         worker_hijack_root_logger=False,
         timezone="UTC",

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from functools import lru_cache
 
-from pydantic import AliasChoices, Field
+from pydantic import AliasChoices, Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -50,6 +50,8 @@ class Settings(BaseSettings):
     job_ttl_s: int = Field(7 * 24 * 3600, ge=60, description="Redis job store: a finished job's lifetime (s).")
     processes: int = Field(default_factory=lambda: max(1, os.cpu_count() or 1), ge=1,
                            description="Embedded mode: size of the process pool that evaluates designs.")
+    warm_start: bool = Field(True, description="Compile the kernels and start the process pools before the API "
+                             "answers (/health), so the first request is as fast as later ones.")
     chunk_size: int = Field(4, ge=1, description="Designs per sweep/batch chunk (one Celery task each).")
     redis_socket_timeout_s: float = Field(1.0, gt=0, description="Redis socket (connect and I/O) timeout (s).")
 
@@ -60,6 +62,21 @@ class Settings(BaseSettings):
     job_soft_time_limit_s: int = Field(6 * 3600, ge=1, description="Soft time limit of an optimize task (s).")
     result_expires_s: int = Field(24 * 3600, ge=60, description="Celery result lifetime (s).")
     lease_ttl_s: int = Field(20, ge=2, description="An optimize job's owner lease (s); renewed while it runs.")
+    watchdog_timeout_s: float = Field(
+        180.0, ge=1, description="A queued or running job with no progress for this long gets its missing "
+        "tasks re-sent (s; doubling after each re-send; Redis mode). At least the chunk hard time limit "
+        "(chunk_soft_time_limit_s + 10) plus 1 s, so a chunk that is still running is never sent twice.")
+    outage_wait_s: float = Field(
+        60.0, ge=0, description="A worker task that meets a Redis outage waits this long for Redis to come "
+        "back before handing its message back to the broker (s).")
+
+    @model_validator(mode="after")
+    def _watchdog_after_hard_limit(self):
+        hard = self.chunk_soft_time_limit_s + 10
+        if self.watchdog_timeout_s <= hard:
+            raise ValueError(f"watchdog_timeout_s ({self.watchdog_timeout_s} s) must exceed a chunk's hard time "
+                             f"limit, chunk_soft_time_limit_s + 10 = {hard} s (a running chunk would be re-sent)")
+        return self
 
     @property
     def mode(self) -> str:

@@ -34,6 +34,29 @@ class Services:
     runner: JobRunner
     redis: Any = None
     sync_executor: Any = None
+    watchdog: Any = None
+
+    def warm_up(self) -> str:
+        """Compile/load every kernel in this process and start and warm both process pools, so the first
+        request costs what a later one does; returns a one-line report with the duration."""
+        import time
+
+        from .evaluation import warm_process
+
+        t0 = time.perf_counter()
+        warm_process()
+        n = self.executor.warm_up()
+        if self.sync_executor is not None:
+            n += self.sync_executor.warm_up()
+        return f"numerical kernels and {n} pool processes ready in {time.perf_counter() - t0:.1f} s"
+
+    def start_watchdog(self) -> None:
+        """Redis mode: start the :class:`~rpsp_services.watchdog.Watchdog` thread (idempotent)."""
+        if self.redis is None or self.watchdog is not None:
+            return
+        from .watchdog import Watchdog
+
+        self.watchdog = Watchdog(self.store, self.executor, self.runner, self.settings.watchdog_timeout_s).start()
 
     def sync_compute(self, designs: list[dict], resolution: Any) -> list[dict]:
         """Evaluate designs for a synchronous request: in the process pool, off the API's GIL."""
@@ -53,6 +76,8 @@ class Services:
         self.store.ping()
 
     def close(self) -> None:
+        if self.watchdog is not None:
+            self.watchdog.stop()
         self.executor.shutdown()
         if self.sync_executor is not None:
             self.sync_executor.shutdown()

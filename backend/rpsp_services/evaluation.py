@@ -116,6 +116,20 @@ def compute_evaluations(designs: list[dict], resolution: Any) -> list[dict]:
     return out
 
 
+def warm_process() -> float:
+    """Compile or load every numba kernel in this process and run one tiny evaluation through the whole
+    objective path (imports, first-call allocations); returns the seconds it took. Run once in the API
+    process and in every pool process before the service reports ready."""
+    from rpsp._fast import warmup
+    from rpsp.model import make_model
+    from rpsp.objectives import evaluate_design, resolve_resolution
+
+    t0 = time.perf_counter()
+    warmup()
+    evaluate_design(make_model(0.83, 0.46), resolve_resolution({"n_h": 4, "n_phi": 4}))
+    return time.perf_counter() - t0
+
+
 @functools.lru_cache(maxsize=4096)
 def _memo_key(design_json: str, resolution_json: str) -> str:
     """Cache key of a canonical (design, resolution) JSON pair: a pure function, memoised so a cache hit

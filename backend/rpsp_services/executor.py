@@ -78,6 +78,16 @@ class InProcessExecutor:
             out[i::k] = res
         return out
 
+    def warm_up(self) -> int:
+        """Start every pool process and warm it (:func:`rpsp_services.evaluation.warm_process`) now, not on
+        the first request; returns the number of processes."""
+        pool = self._get_pool()
+        # one task per process, submitted together: a spawn pool starts a new process for each task that
+        # finds no idle one, so every process is started and warmed
+        for f in [pool.submit(ev.warm_process) for _ in range(self.processes)]:
+            f.result()
+        return self.processes
+
     def ping(self) -> None:
         return None
 
@@ -115,6 +125,10 @@ class CeleryExecutor:
 
     def compute(self, designs: list[dict], resolution: Any) -> list[dict]:
         return ev.compute_evaluations(designs, resolution)
+
+    def warm_up(self) -> int:
+        """Nothing to start here: the workers warm themselves before they consume (rpsp_worker.app)."""
+        return 0
 
     def ping(self) -> None:
         return None

@@ -51,8 +51,16 @@ def _summary(rec: dict) -> dict:
 def _new_record(kind: str, spec: dict, client: str) -> dict:
     return {"id": uuid.uuid4().hex, "kind": kind, "status": QUEUED, "progress": 0.0, "message": "queued",
             "created_at": _now(), "started_at": "", "finished_at": "", "client": client, "cancel": 0,
-            "spec": json.dumps(spec, allow_nan=False), "n_chunks": 0,
+            "spec": json.dumps(spec, allow_nan=False), "n_chunks": 0, "updated_at": time.time(), "resends": 0,
             "algorithm": str(spec.get("algorithm") or "") if kind == "optimize" else ""}
+
+
+def _watch_view(rec: dict, done: set[int], lease: bool) -> dict:
+    """What the watchdog needs of a job: status, kind, seconds-since-epoch of its last write, chunk count,
+    the chunk indices stored, whether an optimiser owns it (a live lease) and how often it was re-sent."""
+    return {"id": rec["id"], "kind": rec["kind"], "status": rec["status"],
+            "updated_at": float(rec.get("updated_at") or 0.0), "n_chunks": int(rec.get("n_chunks") or 0),
+            "done": done, "lease": lease, "resends": int(rec.get("resends") or 0)}
 
 
 class MemoryJobStore:
@@ -85,6 +93,9 @@ class MemoryJobStore:
             self._jobs[rec["id"]] = rec
             return _public(rec)
 
+    def _touch(self, rec: dict) -> None:
+        rec["updated_at"] = time.time()
+
     def get(self, job_id: str) -> dict:
         with self._lock:
             return _public(self._rec(job_id))
@@ -106,6 +117,7 @@ class MemoryJobStore:
                 return False
             if rec["status"] == QUEUED:
                 rec.update(status=RUNNING, started_at=_now(), message=message)
+            self._touch(rec)
             return True
 
     def set_progress(self, job_id: str, progress: float, message: str | None = None) -> None:
@@ -116,6 +128,7 @@ class MemoryJobStore:
             rec["progress"] = max(float(rec["progress"]), min(1.0, max(0.0, float(progress))))
             if message is not None:
                 rec["message"] = message
+            self._touch(rec)
 
     def set_n_chunks(self, job_id: str, n: int) -> None:
         with self._lock:
@@ -136,6 +149,7 @@ class MemoryJobStore:
             rec.update(status=status, message=message or status, finished_at=_now())
             if status == SUCCEEDED:
                 rec["progress"] = 1.0
+            self._touch(rec)
             self._chunks.pop(job_id, None)
             return True
 
@@ -164,10 +178,50 @@ class MemoryJobStore:
 
     def set_chunk_result(self, job_id: str, index: int, value: Any) -> int:
         with self._lock:
-            self._rec(job_id)
+            self._touch(self._rec(job_id))
             d = self._chunks.setdefault(job_id, {})
             d[int(index)] = json.dumps(value, allow_nan=False)
             return len(d)
+
+    def chunks_done(self, job_id: str) -> set[int]:
+        """Indices of the chunks whose results are stored."""
+        with self._lock:
+            return set(self._chunks.get(job_id, {}))
+
+    def chunk_state(self, job_id: str, index: int) -> tuple[bool, int]:
+        """(is chunk ``index`` stored, how many chunks are stored)."""
+        with self._lock:
+            d = self._chunks.get(job_id, {})
+            return int(index) in d, len(d)
+
+    def chunk_attempt(self, job_id: str, index: int) -> int:
+        """Count one more start of chunk ``index``; returns the count (1 on the first delivery)."""
+        with self._lock:
+            a = self._rec(job_id).setdefault("attempts", {})
+            a[int(index)] = a.get(int(index), 0) + 1
+            return a[int(index)]
+
+    def active_ids(self) -> list[str]:
+        with self._lock:
+            return [i for i, r in self._jobs.items() if r["status"] in ACTIVE]
+
+    def forget_active(self, job_id: str) -> None:
+        return None
+
+    def watch_view(self, job_id: str) -> dict:
+        with self._lock:
+            rec = self._rec(job_id)
+            lease = self._leases.get(job_id)
+            return _watch_view(rec, set(self._chunks.get(job_id, {})), bool(lease and lease[1] > time.monotonic()))
+
+    def note_resend(self, job_id: str) -> None:
+        with self._lock:
+            rec = self._rec(job_id)
+            rec["resends"] = int(rec.get("resends") or 0) + 1
+            self._touch(rec)
+
+    def try_lock(self, name: str, ttl_s: float) -> bool:
+        return True
 
     def chunk_results(self, job_id: str) -> dict[int, Any]:
         with self._lock:
@@ -261,8 +315,10 @@ class RedisJobStore:
                                           f"(max_jobs_per_client = {max_active})")
             now = time.time()
             pipe = self.r.pipeline(transaction=True)
-            pipe.hset(self._k(rec["id"]), mapping={k: str(v) for k, v in rec.items()})
+            pipe.hset(self._k(rec["id"]), mapping={k: repr(v) if isinstance(v, float) else str(v)
+                                                   for k, v in rec.items()})
             pipe.sadd(active_key, rec["id"])
+            pipe.sadd(self._active, rec["id"])
             pipe.expire(active_key, self.job_ttl_s)
             pipe.zadd(self._index, {rec["id"]: now})
             pipe.zremrangebyscore(self._index, "-inf", now - 2 * self.job_ttl_s)
@@ -272,6 +328,11 @@ class RedisJobStore:
     @property
     def _index(self) -> str:
         return f"{self.p}:jobs"
+
+    @property
+    def _active(self) -> str:
+        """Set of the ids of every queued or running job (the watchdog's worklist)."""
+        return f"{self.p}:active"
 
     def list(self, limit: int = 50) -> list[dict]:
         """Summaries (``SUMMARY_FIELDS``) of the ``limit`` most recently created jobs, newest first."""
@@ -316,8 +377,9 @@ class RedisJobStore:
             if rec["status"] in TERMINAL:
                 return None, False
             if rec["status"] == QUEUED:
-                return {"status": RUNNING, "started_at": _now(), "message": message}, True
-            return None, True
+                return {"status": RUNNING, "started_at": _now(), "message": message,
+                        "updated_at": repr(time.time())}, True
+            return {"updated_at": repr(time.time())}, True
         return self._cas(job_id, fn)
 
     def set_progress(self, job_id: str, progress: float, message: str | None = None) -> None:
@@ -325,7 +387,7 @@ class RedisJobStore:
             if rec["status"] in TERMINAL:
                 return None, None
             p = max(float(rec.get("progress") or 0), min(1.0, max(0.0, float(progress))))
-            upd = {"progress": repr(p)}
+            upd = {"progress": repr(p), "updated_at": repr(time.time())}
             if message is not None:
                 upd["message"] = message
             return upd, None
@@ -345,7 +407,8 @@ class RedisJobStore:
         def fn(rec):
             if rec["status"] in TERMINAL:
                 return None, False
-            upd = {"status": status, "message": message or status, "finished_at": _now()}
+            upd = {"status": status, "message": message or status, "finished_at": _now(),
+                   "updated_at": repr(time.time())}
             if status == SUCCEEDED:
                 upd["progress"] = "1.0"
             client = rec.get("client", "")
@@ -354,8 +417,9 @@ class RedisJobStore:
                 if payload is not None:
                     pipe.set(self._k(job_id, "result"), payload, ex=self.job_ttl_s)
                 pipe.expire(self._k(job_id), self.job_ttl_s)
-                pipe.delete(self._k(job_id, "chunks"))
+                pipe.delete(self._k(job_id, "chunks"), self._k(job_id, "attempts"))
                 pipe.srem(f"{self.p}:client:{client}:active", job_id)
+                pipe.srem(self._active, job_id)
             return upd, True, extra
         return self._cas(job_id, fn)
 
@@ -366,10 +430,16 @@ class RedisJobStore:
             if rec["status"] == QUEUED:
                 upd = {"cancel": "1", "status": CANCELLED, "message": "cancelled before it started",
                        "finished_at": _now()}
+
+                def extra(pipe):
+                    pipe.expire(self._k(job_id), self.job_ttl_s)
+                    pipe.srem(f"{self.p}:client:{rec.get('client', '')}:active", job_id)
+                    pipe.srem(self._active, job_id)
             else:
                 upd = {"cancel": "1", "message": "cancellation requested"}
+                extra = None
             rec.update(upd)
-            return upd, _public(rec)
+            return upd, _public(rec), extra
         return self._cas(job_id, fn)
 
     def cancel_requested(self, job_id: str) -> bool:
@@ -393,8 +463,64 @@ class RedisJobStore:
             pipe = self.r.pipeline(transaction=True)
             pipe.hset(key, str(int(index)), json.dumps(value, allow_nan=False))
             pipe.expire(key, self.job_ttl_s)
+            pipe.hset(self._k(job_id), "updated_at", repr(time.time()))
             pipe.hlen(key)
             return int(pipe.execute()[-1])
+
+    def chunks_done(self, job_id: str) -> set[int]:
+        """Indices of the chunks whose results are stored."""
+        with redis_errors("job store"):
+            return {int(k) for k in self.r.hkeys(self._k(job_id, "chunks"))}
+
+    def chunk_state(self, job_id: str, index: int) -> tuple[bool, int]:
+        """(is chunk ``index`` stored, how many chunks are stored): O(1), for every chunk delivery."""
+        key = self._k(job_id, "chunks")
+        with redis_errors("job store"):
+            pipe = self.r.pipeline(transaction=False)
+            pipe.hexists(key, str(int(index)))
+            pipe.hlen(key)
+            exists, n = pipe.execute()
+        return bool(exists), int(n)
+
+    def chunk_attempt(self, job_id: str, index: int) -> int:
+        """Count one more start of chunk ``index``; returns the count (1 on the first delivery)."""
+        key = self._k(job_id, "attempts")
+        with redis_errors("job store"):
+            pipe = self.r.pipeline(transaction=True)
+            pipe.hincrby(key, str(int(index)), 1)
+            pipe.expire(key, self.job_ttl_s)
+            return int(pipe.execute()[0])
+
+    def active_ids(self) -> list[str]:
+        with redis_errors("job store"):
+            return sorted(i.decode() for i in self.r.smembers(self._active))
+
+    def forget_active(self, job_id: str) -> None:
+        """Drop an id from the worklist (its record expired or it is terminal)."""
+        with redis_errors("job store"):
+            self.r.srem(self._active, job_id)
+
+    def watch_view(self, job_id: str) -> dict:
+        rec = self._load(job_id)
+        with redis_errors("job store"):
+            pipe = self.r.pipeline(transaction=False)
+            pipe.hkeys(self._k(job_id, "chunks"))
+            pipe.exists(self._k(job_id, "lease"))
+            keys, lease = pipe.execute()
+        rec["id"] = job_id
+        return _watch_view(rec, {int(k) for k in keys}, bool(lease))
+
+    def note_resend(self, job_id: str) -> None:
+        with redis_errors("job store"):
+            pipe = self.r.pipeline(transaction=True)
+            pipe.hincrby(self._k(job_id), "resends", 1)
+            pipe.hset(self._k(job_id), "updated_at", repr(time.time()))
+            pipe.execute()
+
+    def try_lock(self, name: str, ttl_s: float) -> bool:
+        """A fleet-wide mutex that lapses by itself after ``ttl_s`` (one watchdog scan at a time)."""
+        with redis_errors("job store"):
+            return bool(self.r.set(f"{self.p}:lock:{name}", "1", nx=True, px=max(1, int(ttl_s * 1000))))
 
     def chunk_results(self, job_id: str) -> dict[int, Any]:
         with redis_errors("job store"):

@@ -115,6 +115,23 @@ def hv_reference(spec: dict) -> np.ndarray:
     return np.asarray(spec.get("hv_ref") or DEFAULT_HV_REF, dtype=float)
 
 
+#: starts of one chunk after which it is failed instead of run again (each start beyond the first means its
+#: worker was killed, the chunk hit the hard time limit, or a fault lost it): a poisoned chunk cannot
+#: stall the queue by being redelivered forever
+MAX_CHUNK_ATTEMPTS = 5
+
+
+def _is_time_limit(exc: BaseException) -> bool:
+    """Celery's SoftTimeLimitExceeded (matched by name: the services layer does not import Celery)."""
+    return any(c.__name__ == "SoftTimeLimitExceeded" for c in type(exc).__mro__)
+
+
+def _failed_row(d: dict, reason: str) -> dict:
+    """The row of a design that could not be evaluated: no objectives (never on a front), the reason."""
+    return {"a": float(d["a"]), "alpha": float(d["alpha"]), "inv_volume": None, "gamma_pt": None,
+            "empty": None, "failed": True, "error": reason, "cached": False}
+
+
 def _row(v: dict) -> dict:
     keep = ("a", "alpha", "inv_volume", "gamma_pt", "volume", "n_feasible", "kci_max", "empty",
             "empty_reason", "infeasibility", "cached")
@@ -188,10 +205,20 @@ class JobRunner:
             designs = job_designs(spec)
             size = self.settings.chunk_size
             n = self.store.n_chunks(job_id) or max(1, math.ceil(len(designs) / size))
+            stored, n_done = self.store.chunk_state(job_id, index)
+            if stored:  # a duplicate delivery (redelivered after a fault, or re-sent by the watchdog)
+                if n_done >= n:
+                    self.finalize(job_id)
+                return
             part = designs[index * size:(index + 1) * size]
-            values = ev.evaluate_cached(part, spec.get("resolution", "standard"), self.cache,
-                                        compute=self.executor.compute) if part else []
-            n_done = self.store.set_chunk_result(job_id, index, [_row(v) for v in values])
+            attempt = self.store.chunk_attempt(job_id, index)
+            if attempt > MAX_CHUNK_ATTEMPTS:  # it killed its worker (or hit the hard time limit) every time
+                reason = (f"not evaluated: chunk {index} was started {attempt - 1} times and never finished "
+                          "(its worker was killed or hit the hard time limit each time)")
+                rows = [_failed_row(d, reason) for d in part]
+            else:
+                rows = self._evaluate_rows(part, spec.get("resolution", "standard"))
+            n_done = self.store.set_chunk_result(job_id, index, rows)
             self.store.set_progress(job_id, n_done / n, f"{n_done}/{n} chunks")
             if n_done >= n:
                 self.finalize(job_id)
@@ -200,6 +227,29 @@ class JobRunner:
         except Exception as exc:
             log.exception("job %s chunk %s failed", job_id, index)
             self.store.finish(job_id, FAILED, f"chunk {index}: {exc.__class__.__name__}: {exc}")
+
+    def _evaluate_rows(self, part: list[dict], resolution) -> list[dict]:
+        """One row per design, each through the cache. A design whose evaluation raises gets a failed row
+        with the reason (the job goes on); when the chunk's soft time limit fires, the design being
+        evaluated and those after it get failed rows saying so. Outages (:class:`ServiceUnavailable`) and
+        the worker's own shutdown propagate."""
+        rows: list[dict] = []
+        for j, d in enumerate(part):
+            try:
+                v = ev.evaluate_cached([d], resolution, self.cache, compute=self.executor.compute)[0]
+                rows.append(_row(v))
+            except ServiceUnavailable:
+                raise
+            except Exception as exc:
+                if _is_time_limit(exc):
+                    limit = getattr(self.settings, "chunk_soft_time_limit_s", None)
+                    rows.append(_failed_row(d, f"evaluation exceeded the chunk time limit ({limit} s)"))
+                    rows += [_failed_row(x, f"not evaluated: the chunk time limit ({limit} s) was spent on "
+                                            f"the design before it") for x in part[j + 1:]]
+                    break
+                log.exception("design %s failed", {k: d.get(k) for k in ("a", "alpha")})
+                rows.append(_failed_row(d, f"{exc.__class__.__name__}: {exc}"))
+        return rows
 
     def finalize(self, job_id: str) -> None:
         if self.store.get(job_id)["status"] in TERMINAL:
@@ -213,6 +263,10 @@ class JobRunner:
         if len(chunks) < n:
             return
         rows = [r for i in range(n) for r in chunks[i]]
+        failed = [r for r in rows if r.get("failed")]
+        if rows and len(failed) == len(rows):
+            self.store.finish(job_id, FAILED, f"every design failed; the first: {failed[0].get('error')}")
+            return
         pareto, hv, ref = pareto_of(rows, hv_reference(spec))
         hits = sum(1 for r in rows if r.get("cached"))
         job = self.store.get(job_id)
@@ -224,7 +278,9 @@ class JobRunner:
             result["n_a"], result["n_alpha"] = int(spec["n_a"]), int(spec["n_alpha"])
         else:
             result["results"] = rows
-        self.store.finish(job_id, SUCCEEDED, f"{len(rows)} designs evaluated", result=result)
+        result["failed"] = len(failed)
+        msg = f"{len(rows)} designs evaluated" + (f", {len(failed)} failed (see their rows)" if failed else "")
+        self.store.finish(job_id, SUCCEEDED, msg, result=result)
 
     # ---- optimize ----------------------------------------------------------------------------------
     def _run_optimize(self, job_id: str, spec: dict, owner: str) -> None:

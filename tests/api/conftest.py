@@ -9,7 +9,8 @@ from rpsp_services import Settings
 TEST_LIMITS = dict(redis_url=None, api_token=None, cors_origins="", max_poses=500, max_trajectory_samples=400,
                    max_t_end=0.5, max_n_h=6, max_n_phi=6, max_population=8, max_iterations=3,
                    max_evaluations=30, max_sweep_designs=6, max_batch_designs=4, max_jobs_per_client=50,
-                   processes=1, chunk_size=2, max_body_bytes=200_000)
+                   processes=1, chunk_size=2, max_body_bytes=200_000,
+                   warm_start=False)  # the warm start has its own test (test_warm_start.py)
 
 
 def make_settings(**over) -> Settings:

@@ -64,8 +64,9 @@ class Stack:
         self.procs: list[Proc] = []
         self.api_url: str | None = None
 
-    def worker(self, name: str, timeout: float = 30.0) -> Proc:
-        argv = [sys.executable, "-m", "celery", "-A", "rpsp_worker.app", "worker", "-P", "prefork", "-c", "1",
+    def worker(self, name: str, timeout: float = 30.0, concurrency: int = 1) -> Proc:
+        argv = [sys.executable, "-m", "celery", "-A", "rpsp_worker.app", "worker", "-P", "prefork",
+                "-c", str(concurrency),
                 "--loglevel=info", "-n", f"{name}@%h", "--without-gossip", "--without-mingle"]
         p = Proc(argv, self.env, self.tmp / f"worker-{name}.log")
         self.procs.append(p)
@@ -78,7 +79,7 @@ class Stack:
             time.sleep(0.1)
         raise RuntimeError(f"worker {name} did not start:\n{p.text()[-3000:]}")
 
-    def api(self, timeout: float = 30.0) -> str:
+    def api(self, timeout: float = 120.0) -> str:
         port = _free_port()
         argv = [sys.executable, "-m", "uvicorn", "--factory", "rpsp_api.main:create_app", "--host", "127.0.0.1",
                 "--port", str(port), "--log-level", "warning"]

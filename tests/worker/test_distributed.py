@@ -76,6 +76,9 @@ def _wait_progress(api, job_id, minimum, timeout=60):
 def test_worker_sigkill_mid_sweep_is_recovered(redis_factory, stack_factory, waiter):
     srv = redis_factory()
     st = stack_factory(srv.url)
+    # a fine design takes up to 1.5 s on a quiet machine, several on a loaded one: a chunk limit well above
+    # that, so no row fails by time (the watchdog's timeout must exceed the hard limit, 30 + 10 s)
+    st.env.update({"RPSP_CHUNK_SOFT_TIME_LIMIT_S": "30", "RPSP_WATCHDOG_TIMEOUT_S": "60"})
     w1 = st.worker("w1")
     api = st.api()
     n_a, n_alpha = 3, 3
@@ -104,6 +107,7 @@ def test_worker_sigkill_mid_sweep_is_recovered(redis_factory, stack_factory, wai
                           np.tile(np.linspace(0.3, 0.9, n_alpha), n_a), grid):
         ref = _direct(a, al, res_kill)
         assert (row["a"], row["alpha"]) == pytest.approx((a, al))
+        assert not row.get("failed"), row
         assert row["empty"] == ref.empty
         if not ref.empty:
             assert row["inv_volume"] == pytest.approx(ref.inv_volume, rel=1e-12)

@@ -9,6 +9,19 @@ Redis job store). Both are idempotent, so late acks plus redelivery make a kille
   task replays the loop, its earlier evaluations served from the cache).
 * ``rpsp.run_chunk(job_id, index)``: evaluates a few designs through the cache (well under the visibility
   timeout), stores them, and the task that completes the last chunk assembles the result.
+
+Faults:
+
+* A Redis outage met inside a task (the job store or cache raise :class:`ServiceUnavailable`) is waited out
+  in the task, up to ``outage_wait_s``, and the step re-run: publishing a Celery retry needs the broker, the
+  same Redis, and a retry that cannot be published *rejects its message without requeue* (Celery's
+  ``Task.retry``), which lost the chunk. After that wait the message is rejected *with* requeue (or, if
+  even that cannot reach Redis, redelivered by the visibility timeout).
+* Running tasks are not cancelled when the broker connection drops (see :mod:`rpsp_services.celery_conf`).
+* Every worker runs the :class:`rpsp_services.watchdog.Watchdog` thread, which re-sends the missing tasks
+  of a job that has stopped moving.
+* Before the worker consumes its first task, the main process compiles (or loads from numba's cache) every
+  kernel, so the forked pool processes start warm and no chunk spends its time limit compiling.
 """
 
 from __future__ import annotations
@@ -16,13 +29,36 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import time
 import uuid
+import warnings
+
+from celery import signals
+from celery.exceptions import CPendingDeprecationWarning, Reject
 
 from rpsp_services.celery_conf import TASK_RUN_CHUNK, TASK_RUN_JOB, make_celery
 from rpsp_services.config import Settings
 from rpsp_services.errors import ServiceUnavailable
 
 log = logging.getLogger("rpsp_worker")
+
+# Celery warns at every connection loss that cancelling running tasks will become its default in 6.0; this
+# worker turns that off on purpose (rpsp_services.celery_conf says why), so the warning is noise
+warnings.filterwarnings("ignore", message=r"\s*In Celery 5.1 we introduced", category=CPendingDeprecationWarning)
+
+
+def through_outages(step, wait_s: float, pause_s: float = 1.0):
+    """Run ``step()``; while it raises :class:`ServiceUnavailable`, pause and run it again, for at most
+    ``wait_s`` seconds in all; then re-raise the last error."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            return step()
+        except ServiceUnavailable as exc:
+            if time.monotonic() + pause_s > deadline:
+                raise
+            log.warning("%s; retrying in %.0f s", exc, pause_s)
+            time.sleep(pause_s)
 
 
 def create_app(settings: Settings | None = None):
@@ -43,23 +79,49 @@ def create_app(settings: Settings | None = None):
 
         owner = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
         try:
-            services().runner.run_job(job_id, owner=owner)
+            through_outages(lambda: services().runner.run_job(job_id, owner=owner), settings.outage_wait_s)
         except LeaseHeld:
             # another live worker runs this job (a duplicate delivery): look again after the lease could lapse
             raise self.retry(countdown=settings.lease_ttl_s, max_retries=None)
         except ServiceUnavailable as exc:
-            raise self.retry(exc=exc, countdown=2, max_retries=30)
+            raise Reject(exc, requeue=True)
 
-    @app.task(name=TASK_RUN_CHUNK, bind=True, acks_late=True, max_retries=30,
+    @app.task(name=TASK_RUN_CHUNK, bind=True, acks_late=True,
               soft_time_limit=settings.chunk_soft_time_limit_s, time_limit=settings.chunk_soft_time_limit_s + 10)
     def run_chunk(self, job_id: str, index: int) -> None:
         try:
-            services().runner.run_chunk(job_id, int(index))
+            through_outages(lambda: services().runner.run_chunk(job_id, int(index)), settings.outage_wait_s)
         except ServiceUnavailable as exc:
-            raise self.retry(exc=exc, countdown=2)
+            raise Reject(exc, requeue=True)
 
     app.rpsp_settings = settings
+    app.rpsp_services = services
     return app
 
 
 app = create_app()
+
+
+@signals.worker_init.connect
+def _warm_up(**_) -> None:
+    """Compile or load every numba kernel in the main process, before the pool forks and consumes."""
+    from rpsp._fast import warmup
+
+    t0 = time.perf_counter()
+    warmup()
+    print(f"rpsp worker: numerical kernels ready in {time.perf_counter() - t0:.1f} s", flush=True)
+
+
+@signals.worker_ready.connect
+def _start_watchdog(sender=None, **_) -> None:
+    settings = app.rpsp_settings
+    if not settings.redis_url:
+        return
+    from rpsp_services.context import build_services
+    from rpsp_services.watchdog import Watchdog
+
+    # its own services (Redis client, Celery producer): the main process's state stays empty, so a pool
+    # process forked later (a replaced child) builds its own, as the first ones did
+    s = build_services(settings, celery_app=app)
+    app.rpsp_watchdog = Watchdog(s.store, s.executor, s.runner, settings.watchdog_timeout_s).start()
+    log.info("watchdog started: jobs silent for %.0f s get their missing tasks re-sent", settings.watchdog_timeout_s)
