@@ -50,6 +50,21 @@ rpsp_setup_venv() {
     source "$venv/bin/activate"
 }
 
+rpsp_pip_progress() { # reads pip's output on stdin, prints a progress line now and then on stderr
+    local line n=0 start=$SECONDS
+    while IFS= read -r line; do
+        case "$line" in
+            Collecting\ *)
+                n=$((n + 1))
+                if [ $((n % 10)) -eq 1 ]; then
+                    rpsp_log "  collecting packages: $n so far (${line#Collecting }, $((SECONDS - start)) s)"
+                fi ;;
+            Installing\ collected\ packages*) rpsp_log "  installing $n packages ($((SECONDS - start)) s) ..." ;;
+            Successfully\ installed*) rpsp_log "  installed ($((SECONDS - start)) s)" ;;
+        esac
+    done
+}
+
 rpsp_install_project() {
     if [ "${RPSP_SKIP_INSTALL:-}" = 1 ]; then
         return 0
@@ -64,10 +79,13 @@ EOF
     if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && command -v rpsp >/dev/null 2>&1; then
         return 0
     fi
-    rpsp_log "installing the project and its dev dependencies (pip install -e \".[dev]\") ..."
+    rpsp_log "installing the project and its dev dependencies (pip install -e \".[dev]\"; ~2 min the first time) ..."
     local log
     log="$(mktemp "${TMPDIR:-/tmp}/rpsp-pip.XXXXXX")"
-    if ! (cd "$RPSP_ROOT" && python -m pip install -q -e ".[dev]") >"$log" 2>&1; then
+    # progress: one line per 10 packages pip collects, then the install step; pip's whole output is kept in
+    # $log and shown only if it fails
+    if ! (cd "$RPSP_ROOT" && python -m pip install --progress-bar off -e ".[dev]" 2>&1 | tee "$log" |
+        rpsp_pip_progress; exit "${PIPESTATUS[0]}"); then
         cat "$log" >&2
         rm -f "$log"
         rpsp_log "error: pip install -e \".[dev]\" failed (output above)"
