@@ -1,8 +1,12 @@
 """``rpsp``: serve the API (and the explorer), run a worker, evaluate/optimise/sweep designs from the shell,
 print the OpenAPI document, reproduce the report.
 
-``evaluate``, ``optimize`` and ``sweep`` call the core directly (no server). Progress bars go to stderr,
-results to stdout (or ``--out FILE``).
+``evaluate``, ``optimize`` and ``sweep`` call the core directly (no server), after validating their options
+as the API validates the same request: its request models (``rpsp_api.schemas``), its limits
+(``rpsp_services.Settings`` from the environment, checked by ``rpsp_api``'s own functions) and the services'
+check with the core (``rpsp_services.evaluation``). Bad input of any command exits with code 2 and one line
+on stderr, ``rpsp <command>: <option>: <reason>``. Progress bars (whole iterations, designs or report
+stages) go to stderr, results to stdout (or ``--out FILE``).
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import threading
 from typing import Any, Sequence
@@ -17,20 +22,179 @@ from typing import Any, Sequence
 RESOLUTION_HELP = "workspace grid: coarse | standard | fine | N_HxN_PHI (e.g. 12x16)"
 
 
+# ---- errors: one line on stderr, exit code 2 ---------------------------------------------------------
+class UsageError(Exception):
+    """Bad input: ``main`` prints ``rpsp <command>: <option>: <reason>`` (one line) and returns 2."""
+
+    def __init__(self, option: str, reason: str) -> None:
+        super().__init__(f"{option}: {reason}" if option else reason)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (no usage block): ``rpsp sweep: --n-a: invalid int value: 'x'``."""
+
+    def error(self, message: str):
+        message = re.sub(r"^argument ", "", message)
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+#: request field -> the option that sets it
+OPTIONS = {"a": "--a", "alpha": "--alpha", "preset": "--preset", "params": "--params",
+           "resolution": "--resolution", "algorithm": "--algorithm", "population": "--population",
+           "iterations": "--iterations", "seed": "--seed", "n_a": "--n-a", "n_alpha": "--n-alpha",
+           "processes": "--processes", "a_bounds": "--a-bounds", "alpha_bounds": "--alpha-bounds"}
+#: limits on a product of options
+LIMIT_OPTIONS = {"max_evaluations": "--population x (--iterations + 1)", "max_sweep_designs": "--n-a x --n-alpha"}
+_WRAPPERS = {"body", "design", "optimize", "sweep", "evaluate_batch"}
+
+
+def _branch_tag(x: Any) -> bool:
+    """A pydantic union-branch label in an error's loc ("constrained-float", "literal[...]", "ResolutionGrid")."""
+    return isinstance(x, str) and (x == "[key]" or "[" in x or "-" in x or x in ("ResolutionGrid", "float", "int"))
+
+
+def _pick(errors: Sequence[dict]) -> dict:
+    """The error to show: a union reports one error per branch; keep the branch the input was meant for."""
+    def mismatch(e):
+        t = e.get("type", "")
+        return t.endswith("_type") or (t == "literal_error" and not isinstance(e.get("input"), str))
+    useful = [e for e in errors if not mismatch(e)]
+    return (useful or list(errors))[0]
+
+
+def input_error(errors: Sequence[dict]) -> UsageError:
+    """The API's validation errors (pydantic's, the limit checks', the services' ``InvalidInput``) as one
+    :class:`UsageError` naming the option: same message as the API's 422 ``detail``."""
+    e = _pick(errors)
+    loc = [x for x in e.get("loc", ()) if not _branch_tag(x)]
+    while loc and loc[0] in _WRAPPERS:
+        loc = loc[1:]
+    msg = str(e.get("msg", "invalid value"))
+    msg = msg.removeprefix("Value error, ")
+    limit = (e.get("ctx") or {}).get("limit") if isinstance(e.get("ctx"), dict) else None
+    field = str(loc[0]) if loc else ""
+    if field == "bounds":  # Bounds' validator names the variable at the start of its message
+        var = loc[1] if len(loc) > 1 else msg.split(":", 1)[0]
+        field, loc = f"{var}_bounds", loc[2:]
+        msg = msg.removeprefix(f"{var}: ")
+    else:
+        loc = loc[1:]
+    option = LIMIT_OPTIONS.get(limit) or OPTIONS.get(field, field or "input")
+    if field.endswith("_bounds"):
+        loc = [("LO", "HI")[x] if x in (0, 1) else x for x in loc]
+    sub = ".".join(str(x) for x in loc if not (field == "resolution" and x in ("n_h", "n_phi") and limit))
+    if sub and not msg.startswith(f"{sub}:"):
+        msg = f"{sub}: {msg}"
+    msg = msg.removeprefix(f"{field}: ")
+    if limit:
+        msg += f" (environment variable RPSP_{str(limit).upper()})"
+    elif e.get("type") not in (None, "value_error", "limit_exceeded") and "input" in e and "got" not in msg:
+        msg += f" (got {e['input']!r})"
+    return UsageError(option, msg)
+
+
+def _validated(model, data: dict):
+    """``model.model_validate(data)`` (an API request model) with its errors as a UsageError."""
+    from pydantic import ValidationError
+
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise input_error(exc.errors(include_url=False)) from None
+
+
+def _checked(fn, *args):
+    """Run one of the API's or the services' checks; their errors as a UsageError."""
+    from fastapi.exceptions import RequestValidationError
+    from rpsp_services.errors import InvalidInput
+
+    try:
+        return fn(*args)
+    except RequestValidationError as exc:
+        raise input_error(exc.errors()) from None
+    except InvalidInput as exc:
+        raise input_error([{"type": "value_error", "loc": exc.loc, "msg": exc.message}]) from None
+
+
+def _settings(processes: int | None = None):
+    """The service settings from the environment (the limits the API applies), with ``--processes``."""
+    from pydantic import ValidationError
+    from rpsp_services import Settings
+
+    try:
+        return Settings(**({} if processes is None else {"processes": processes}))
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        field = str((errors[0].get("loc") or ("",))[0])
+        if field == "processes":
+            raise input_error(errors) from None
+        var = f"RPSP_{field.upper()}" if field else "the RPSP_* environment"  # a bad deployment setting
+        raise UsageError(var, errors[0].get("msg", "invalid value").removeprefix("Value error, ")) from None
+
+
+# ---- option types (argparse reports their errors) -------------------------------------------------------
 def _resolution(text: str) -> Any:
-    if "x" in text:
-        h, p = text.lower().split("x", 1)
+    """A resolution name (validated with the request) or ``N_HxN_PHI`` -> ``{"n_h", "n_phi"}``."""
+    if "x" not in text.lower():
+        return text
+    h, _, p = text.lower().partition("x")
+    try:
         return {"n_h": int(h), "n_phi": int(p)}
-    return text
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected coarse | standard | fine or N_HxN_PHI such as 12x16, "
+                                         f"got {text!r}") from None
 
 
-def _params(text: str | None) -> dict | None:
-    if not text:
-        return None
-    value = json.loads(text)
+def _params(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc})") from None
     if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("--params must be a JSON object")
+        raise argparse.ArgumentTypeError(f"must be a JSON object such as '{{\"kci_min\": 0.1}}', got {text!r}")
     return value
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid port {text!r} (an integer in [1, 65535])") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"must be in [1, 65535], got {port}")
+    return port
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+def _host(option: str, host: str) -> None:
+    import socket
+
+    try:
+        socket.getaddrinfo(host, None)
+    except (OSError, UnicodeError) as exc:
+        raise UsageError(option, f"cannot resolve {host!r} ({exc})") from None
+
+
+def _out_file(path: str | None) -> None:
+    """``--out FILE`` must be writable before minutes of computing, not after."""
+    if not path:
+        return
+    if os.path.isdir(path):
+        raise UsageError("--out", f"{path!r} is a directory, expected a file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise UsageError("--out", f"directory {os.path.dirname(path)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError("--out", f"directory {os.path.dirname(path) or '.'!r} is not writable")
 
 
 def _emit(obj: Any, out: str | None) -> None:
@@ -43,19 +207,28 @@ def _emit(obj: Any, out: str | None) -> None:
         print(text)
 
 
-def _bar(total: float, desc: str):
+def _bar(total: int, desc: str, unit: str, **kw):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, file=sys.stderr, unit="it", dynamic_ncols=True,
-                mininterval=0.2)
+    return tqdm(total=total, desc=desc, file=sys.stderr, unit=unit, dynamic_ncols=True, mininterval=0.2, **kw)
 
 
 # ---- serve / worker / explorer -----------------------------------------------------------------------
 def cmd_serve(args) -> int:
-    import uvicorn
-    from rpsp_services import Settings
+    from uvicorn.config import LOG_LEVELS
 
-    settings = Settings()
+    if args.log_level not in LOG_LEVELS:
+        raise UsageError("--log-level", f"must be one of {', '.join(LOG_LEVELS)}, got {args.log_level!r}")
+    _host("--host", args.host)
+    if not args.no_explorer:
+        if args.explorer_host:
+            _host("--explorer-host", args.explorer_host)
+        if args.explorer_port == args.port:
+            raise UsageError("--explorer-port", f"must differ from --port ({args.port}), or pass --no-explorer")
+    settings = _settings()
+
+    import uvicorn
+
     api_url = f"http://{args.host}:{args.port}"
     mode = "redis + celery" if settings.redis_url else "embedded (memory cache, in-process executor)"
     print(f"rpsp API:      {api_url}  (docs {api_url}/docs, mode: {mode})", file=sys.stderr)
@@ -78,11 +251,15 @@ def cmd_serve(args) -> int:
 
 
 def cmd_worker(args) -> int:
-    from rpsp_services import Settings
+    from celery.utils.log import mlevel
 
-    if not Settings().redis_url:
-        print("rpsp worker: REDIS_URL is not set (a worker needs Redis as broker and job store)", file=sys.stderr)
-        return 2
+    try:
+        mlevel(args.loglevel)
+    except (KeyError, ValueError):
+        raise UsageError("--loglevel", f"must be one of debug, info, warning, error, critical, got "
+                                       f"{args.loglevel!r}") from None
+    if not _settings().redis_url:
+        raise UsageError("", "REDIS_URL is not set (a worker needs Redis as broker and job store)")
     from rpsp_worker.app import app
 
     argv = ["worker", f"--concurrency={args.concurrency}", f"--loglevel={args.loglevel}", "-P", args.pool]
@@ -92,110 +269,150 @@ def cmd_worker(args) -> int:
     return 0
 
 
+def _api_url(text: str) -> str:
+    from urllib.parse import urlsplit
+
+    try:
+        u = urlsplit(text)
+        u.port  # noqa: B018 (raises on a bad port)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not a URL ({exc}): {text!r}") from None
+    if u.scheme not in ("http", "https") or not u.hostname:
+        raise argparse.ArgumentTypeError(f"expected http://HOST:PORT or https://HOST:PORT, got {text!r}")
+    return text.rstrip("/")
+
+
 def cmd_explorer(args) -> int:
+    _host("--host", args.host)
     try:
         from rpsp_explorer.app import run as run_explorer
     except ImportError as exc:
-        print(f"rpsp explorer: the explorer is not installed ({exc})", file=sys.stderr)
-        return 2
+        raise UsageError("", f"the explorer is not installed ({exc})") from None
     print(f"rpsp explorer: http://{args.host}:{args.port} (API {args.api_url})", file=sys.stderr)
     run_explorer(args.api_url, args.host, args.port)
     return 0
 
 
-# ---- core commands -------------------------------------------------------------------------------
-def cmd_evaluate(args) -> int:
-    from rpsp.model import make_model
-    from rpsp.objectives import evaluate_design, resolve_resolution
+# ---- core commands: validated as the API validates the same request ---------------------------------
+def _design(args) -> dict:
+    d = {"a": args.a, "alpha": args.alpha, "preset": args.preset}
+    if args.params is not None:
+        d["params"] = args.params
+    return d
 
-    try:
-        model = make_model(args.a, args.alpha, preset=args.preset, params=_params(args.params))
-        ev = evaluate_design(model, resolve_resolution(_resolution(args.resolution)))
-    except ValueError as exc:
-        print(f"rpsp evaluate: {exc}", file=sys.stderr)
-        return 2
-    d = ev.to_dict()
-    d = {"a": args.a, "alpha": args.alpha, "preset": args.preset, **d}
+
+def _job(args, kind: str, **fields) -> dict:
+    """Validate a job as ``POST /api/v1/jobs`` does: the request model, the server limits
+    (``rpsp_services.Settings``, from the environment), then the services' check with the core."""
+    from rpsp_api.routes.jobs import _check_limits
+    from rpsp_api.schemas import OptimizeJob, SweepJob
+    from rpsp_services.evaluation import validate_job_spec
+
+    data = {"kind": kind, "resolution": args.resolution, "preset": args.preset, **fields}
+    if args.params is not None:
+        data["params"] = args.params
+    job = _validated({"optimize": OptimizeJob, "sweep": SweepJob}[kind], data)
+    settings = _settings(args.processes)
+    _checked(_check_limits, job, settings)
+    spec = job.model_dump(mode="json")
+    _checked(validate_job_spec, spec)
+    return spec
+
+
+#: units of the rows ``rpsp evaluate`` prints (V_T in the default 4-D volume mode)
+UNITS = {"a": "m", "alpha": "rad", "volume": "m·rad³ (V_T)", "inv_volume": "1/(m·rad³)",
+         "gamma_pt": "W (Γ_pt, mean λ_pt over the feasible cells)", "n_feasible": "cells",
+         "h_range": "m", "kci_max": "(dimensionless)", "infeasibility": "(dimensionless; 0 = not empty)",
+         "wall_s": "s", "D": "(‖ν‖ of the twist [ḣ, ω] in λ_pt)", "lambda_max": "W (λ_pt)",
+         "lambda_min": "W (λ_pt)", "max_residual": "(eq. 89 stationarity, relative)", "n_evaluated": "poses"}
+
+
+def _show(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_show(x) for x in v) + "]"
+    if isinstance(v, dict) and set(v) == {"n_h", "n_phi"}:
+        return f"{v['n_h']}x{v['n_phi']} (n_h x n_phi)"
+    return "none" if v is None else str(v)
+
+
+def cmd_evaluate(args) -> int:
+    """``POST /api/v1/designs/evaluate`` without a server: same checks, the core's numbers."""
+    from rpsp.objectives import evaluate_design
+    from rpsp_api.deps import check_resolution
+    from rpsp_api.schemas import EvaluateRequest
+    from rpsp_services.evaluation import build_model, finite, resolve
+
+    req = _validated(EvaluateRequest, {"design": _design(args), "resolution": args.resolution})
+    _checked(check_resolution, _settings(), req.resolution)
+    design = req.design.model_dump()
+    resolution = req.resolution if isinstance(req.resolution, str) else req.resolution.model_dump()
+    model = _checked(build_model, design)
+    ev = evaluate_design(model, _checked(resolve, resolution))
+    d = finite({"a": design["a"], "alpha": design["alpha"], "preset": design["preset"], **ev.to_dict()})
     if args.json:
-        _emit(_finite(d), None)
+        _emit(d, None)
     else:
         for k, v in d.items():
-            print(f"{k:>14}: {v}")
+            unit = UNITS.get(k, "")
+            print(f"{k:>14}: {_show(v)}" + (f" {unit}" if unit and v is not None else ""))
     return 0
 
 
-def _finite(x):
-    from rpsp_services.evaluation import finite
-
-    return finite(x)
-
-
 def cmd_optimize(args) -> int:
+    """An optimize job (``POST /api/v1/jobs``, kind optimize) run here, with a bar over the iterations."""
+    spec = _job(args, "optimize", algorithm=args.algorithm, population=args.population,
+                iterations=args.iterations, seed=args.seed,
+                **({"bounds": {k: v for k, v in (("a", args.a_bounds), ("alpha", args.alpha_bounds)) if v}}
+                   if args.a_bounds or args.alpha_bounds else {}))
+    _out_file(args.out)
     from rpsp.optimize import DesignProblem, run_optimizer
+    from rpsp_services.runner import _base_design, hv_reference, job_bounds, optimize_result
 
-    bounds = {}
-    if args.a_bounds:
-        bounds["a"] = tuple(args.a_bounds)
-    if args.alpha_bounds:
-        bounds["alpha"] = tuple(args.alpha_bounds)
+    base = _base_design(spec)
+    problem = DesignProblem(preset=base["preset"], params=base["params"] or None, resolution=spec["resolution"],
+                            bounds={k: tuple(v) for k, v in job_bounds(spec).items()},
+                            hv_ref=tuple(float(x) for x in hv_reference(spec)), processes=args.processes)
+    bar = _bar(int(spec["iterations"]), spec["algorithm"], "it")
+
+    def callback(fraction, hv, info):
+        bar.set_postfix(evals=info.get("evaluations"), front=info.get("front_size"),
+                        **({"hv": f"{hv:.4g}"} if hv is not None else {}), refresh=False)
+        bar.update(int(info.get("iteration", 0)) - bar.n)
+
     try:
-        from rpsp_services.runner import DEFAULT_HV_REF
-
-        problem = DesignProblem(preset=args.preset, params=_params(args.params),
-                                resolution=_resolution(args.resolution), bounds=bounds or None,
-                                hv_ref=DEFAULT_HV_REF, processes=args.processes)
-        bar = _bar(1.0, f"{args.algorithm}")
-        last = [0.0]
-
-        def callback(fraction, hv, info):
-            bar.update(max(0.0, fraction - last[0]))
-            last[0] = fraction
-            if hv is not None:
-                bar.set_postfix(hv=f"{hv:.4g}", front=info.get("front_size"))
-
-        res = run_optimizer(args.algorithm, problem, population=args.population, iterations=args.iterations,
-                            seed=args.seed, callback=callback)
-        problem.close()
+        res = run_optimizer(spec["algorithm"], problem, population=spec["population"],
+                            iterations=spec["iterations"], seed=spec["seed"], callback=callback)
+    finally:
         bar.close()
-    except ValueError as exc:
-        print(f"rpsp optimize: {exc}", file=sys.stderr)
-        return 2
-    from rpsp_services.runner import optimize_result
-
-    out = optimize_result(res, problem, {"hits": 0, "misses": int(res.evaluations)},
-                          {"algorithm": args.algorithm, "seed": args.seed, "population": args.population,
-                           "resolution": _resolution(args.resolution)})
+        problem.close()
+    out = optimize_result(res, problem, {"hits": 0, "misses": int(res.evaluations)}, spec)
     out["wall_s"] = float(res.wall_s)
     _emit(out, args.out)
     return 0
 
 
 def cmd_sweep(args) -> int:
+    """A sweep job (``POST /api/v1/jobs``, kind sweep) run here in a process pool, a bar over the designs."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from rpsp_services.errors import InvalidInput
-    from rpsp_services.evaluation import compute_evaluations, resolve
+    spec = _job(args, "sweep", n_a=args.n_a, n_alpha=args.n_alpha)
+    _out_file(args.out)
+    from rpsp_services.evaluation import compute_evaluations
     from rpsp_services.runner import _row, hv_reference, pareto_of, sweep_designs
 
-    spec = {"kind": "sweep", "n_a": args.n_a, "n_alpha": args.n_alpha, "resolution": _resolution(args.resolution),
-            "preset": args.preset, "params": _params(args.params)}
-    try:
-        resolve(spec["resolution"])
-        designs = sweep_designs(spec)
-    except InvalidInput as exc:
-        print(f"rpsp sweep: {exc.message}", file=sys.stderr)
-        return 2
+    designs = sweep_designs(spec)
     rows: list = [None] * len(designs)
-    bar = _bar(len(designs), "sweep")
-    with ProcessPoolExecutor(args.processes or os.cpu_count() or 1) as pool:
+    with _bar(len(designs), "sweep", "design") as bar, \
+            ProcessPoolExecutor(min(args.processes or os.cpu_count() or 1, len(designs))) as pool:
         futs = {pool.submit(compute_evaluations, [d], spec["resolution"]): i for i, d in enumerate(designs)}
         for f in as_completed(futs):
             i = futs[f]
             rows[i] = _row({**f.result()[0], "a": designs[i]["a"], "alpha": designs[i]["alpha"]})
             bar.update(1)
-    bar.close()
     pareto, hv, ref = pareto_of(rows, hv_reference(spec))
-    _emit({"kind": "sweep", "n_a": args.n_a, "n_alpha": args.n_alpha, "resolution": spec["resolution"],
+    _emit({"kind": "sweep", "n_a": spec["n_a"], "n_alpha": spec["n_alpha"], "resolution": spec["resolution"],
            "pareto": pareto, "hypervolume": hv, "hv_ref": ref, "evaluations": len(rows), "grid": rows}, args.out)
     return 0
 
@@ -218,72 +435,92 @@ def openapi_json() -> str:
 
 
 def cmd_reproduce(args) -> int:
+    """The reproduction report; prints ``DIR/index.html`` when done. The bar counts the report's stages."""
+    out = args.out
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise UsageError("--out", f"{out!r} is a file, expected a directory")
     try:
-        from rpsp.report import reproduce
+        os.makedirs(out, exist_ok=True)
+    except OSError as exc:
+        raise UsageError("--out", f"cannot create {out!r} ({exc.strerror or exc})") from None
+    if not os.access(out, os.W_OK):
+        raise UsageError("--out", f"directory {out!r} is not writable")
+    try:
+        from rpsp.report import STAGES, reproduce
     except ImportError as exc:
-        print(f"rpsp reproduce: the report module is not available yet (rpsp.report: {exc})", file=sys.stderr)
-        return 2
-    bar = _bar(1.0, "reproduce")
-    last = [0.0]
+        raise UsageError("", f"the report module is not available (rpsp.report: {exc})") from None
+    ends, acc = [], 0.0
+    for _, share in STAGES:
+        acc += share
+        ends.append(acc)
+    bar = _bar(len(STAGES), "reproduce", "stage",
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} stages [{elapsed}{postfix}]")
 
     def progress(fraction, message=""):
-        bar.update(max(0.0, float(fraction) - last[0]))
-        last[0] = float(fraction)
         if message:
-            bar.set_postfix_str(str(message)[:40])
+            bar.set_postfix_str(str(message)[:40], refresh=False)
+        bar.update(sum(1 for e in ends if float(fraction) >= e - 1e-9) - bar.n)
 
-    reproduce(args.out, args.quick, progress)
-    bar.close()
+    try:
+        result = reproduce(out, args.quick, progress)
+    finally:
+        bar.close()
+    n_fig = len(result.get("figures", {}))
+    print(f"report: {result['index']}  (with summary.md, results.json and {n_fig} figures)")
     return 0
 
 
 # ---- parser ----------------------------------------------------------------------------------------
 def _design_args(p) -> None:
-    p.add_argument("--preset", default="default", choices=["default", "paper"], help="parameter preset")
-    p.add_argument("--params", default=None, help='JSON object of parameter overrides, e.g. \'{"kci_min": 0.1}\'')
+    p.add_argument("--preset", default="default", help="parameter preset: default | paper")
+    p.add_argument("--params", type=_params, default=None,
+                   help='JSON object of parameter overrides, e.g. \'{"kci_min": 0.1}\'')
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="rpsp", description="4RPSP+PS design explorer: API, worker and tools.")
+    ap = _Parser(prog="rpsp", description="4RPSP+PS design explorer: API, worker and tools. Bad input exits "
+                                          "with code 2 and one line on stderr; the limits are the API's "
+                                          "(RPSP_MAX_* environment variables).")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("serve", help="serve the REST API (and the explorer)")
     p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8000)
-    p.add_argument("--explorer-port", type=int, default=8080)
+    p.add_argument("--port", type=_port, default=8000)
+    p.add_argument("--explorer-port", type=_port, default=8080)
     p.add_argument("--explorer-host", default=None, help="explorer bind address (default: --host)")
     p.add_argument("--no-explorer", action="store_true", help="do not start the viser explorer")
-    p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes (Redis mode)")
-    p.add_argument("--log-level", default="info")
+    p.add_argument("--workers", type=_positive, default=1, help="uvicorn worker processes (Redis mode)")
+    p.add_argument("--log-level", default="info", type=str.lower,
+                   help="critical | error | warning | info | debug | trace")
     p.set_defaults(fn=cmd_serve)
 
     p = sub.add_parser("worker", help="run a Celery worker (needs REDIS_URL)")
-    p.add_argument("--concurrency", type=int, default=max(1, os.cpu_count() or 1))
-    p.add_argument("--loglevel", default="info")
+    p.add_argument("--concurrency", type=_positive, default=max(1, os.cpu_count() or 1))
+    p.add_argument("--loglevel", default="info", help="debug | info | warning | error | critical")
     p.add_argument("--pool", default="prefork", choices=["prefork", "solo", "threads"])
     p.add_argument("--hostname", default=None, help="worker node name (celery -n)")
     p.set_defaults(fn=cmd_worker)
 
     p = sub.add_parser("explorer", help="run the viser explorer against an API")
     p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8080)
-    p.add_argument("--api-url", default="http://127.0.0.1:8000")
+    p.add_argument("--port", type=_port, default=8080)
+    p.add_argument("--api-url", type=_api_url, default="http://127.0.0.1:8000")
     p.set_defaults(fn=cmd_explorer)
 
     p = sub.add_parser("evaluate", help="one design's objectives (calls the core, no server)")
     p.add_argument("--a", type=float, required=True, help="base radius a (m)")
     p.add_argument("--alpha", type=float, required=True, help="P-joint half-angle alpha (rad)")
-    p.add_argument("--resolution", default="standard", help=RESOLUTION_HELP)
+    p.add_argument("--resolution", type=_resolution, default="standard", help=RESOLUTION_HELP)
     p.add_argument("--json", action="store_true", help="print JSON")
     _design_args(p)
     p.set_defaults(fn=cmd_evaluate)
 
     p = sub.add_parser("optimize", help="a Pareto front by MOGEO, MOPSO or NSGA-II (progress on stderr)")
-    p.add_argument("--algorithm", default="mogeo", choices=["mogeo", "mopso", "nsga2"])
-    p.add_argument("--population", type=int, default=20)
-    p.add_argument("--iterations", type=int, default=20)
+    p.add_argument("--algorithm", default="mogeo", help="mogeo | mopso | nsga2")
+    p.add_argument("--population", type=int, default=20, help="at least 4 (at most RPSP_MAX_POPULATION)")
+    p.add_argument("--iterations", type=int, default=20, help="at least 1 (at most RPSP_MAX_ITERATIONS)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--resolution", default="coarse", help=RESOLUTION_HELP)
+    p.add_argument("--resolution", type=_resolution, default="coarse", help=RESOLUTION_HELP)
     p.add_argument("--a-bounds", type=float, nargs=2, metavar=("LO", "HI"), help="bounds of a (m)")
     p.add_argument("--alpha-bounds", type=float, nargs=2, metavar=("LO", "HI"), help="bounds of alpha (rad)")
     p.add_argument("--processes", type=int, default=None, help="evaluate each population in N processes")
@@ -292,11 +529,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_optimize)
 
     p = sub.add_parser("sweep", help="evaluate a grid of designs and its exact Pareto front (progress on stderr)")
-    p.add_argument("--n-a", type=int, required=True)
-    p.add_argument("--n-alpha", type=int, required=True)
-    p.add_argument("--resolution", default="coarse", help=RESOLUTION_HELP)
-    p.add_argument("--processes", type=int, default=None)
-    p.add_argument("--out", default=None)
+    p.add_argument("--n-a", type=int, required=True, help="values of a (n_a x n_alpha at most "
+                                                          "RPSP_MAX_SWEEP_DESIGNS)")
+    p.add_argument("--n-alpha", type=int, required=True, help="values of alpha")
+    p.add_argument("--resolution", type=_resolution, default="coarse", help=RESOLUTION_HELP)
+    p.add_argument("--processes", type=int, default=None, help="worker processes (default: one per CPU)")
+    p.add_argument("--out", default=None, help="write the JSON result here (default stdout)")
     _design_args(p)
     p.set_defaults(fn=cmd_sweep)
 
@@ -304,7 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_openapi)
 
     p = sub.add_parser("reproduce", help="reproduce the report's figures and tables")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", required=True, help="output directory (index.html is written there)")
     p.add_argument("--quick", action="store_true", help="coarse grids, short runs")
     p.set_defaults(fn=cmd_reproduce)
     return ap
@@ -312,7 +550,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.fn(args) or 0)
+    try:
+        return int(args.fn(args) or 0)
+    except UsageError as exc:
+        print(f"rpsp {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"rpsp {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `rpsp evaluate ... | head`: the reader left; no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover
