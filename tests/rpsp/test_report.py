@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import time
 from html.parser import HTMLParser
 from pathlib import Path
@@ -129,15 +126,5 @@ def test_quick_report_numbers(quick_report):
     assert len(result["findings"]) >= 12
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(300)
-def test_cli_reproduce_quick(tmp_path):
-    exe = Path(sys.executable).with_name("rpsp")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-c", "import sys, rpsp_cli; sys.exit(rpsp_cli.main())"]
-    env = dict(os.environ, MPLBACKEND="Agg")
-    r = subprocess.run(cmd + ["reproduce", "--out", str(tmp_path / "rep"), "--quick"], capture_output=True,
-                       text=True, timeout=280, env=env)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert (tmp_path / "rep" / "index.html").is_file()
-    assert (tmp_path / "rep" / "summary.md").is_file()
-    _check_png(tmp_path / "rep" / "figures" / "fig05_fronts.png")
+# The console script (`rpsp reproduce --quick`: what it prints, its progress bar, the links of the HTML it
+# writes) is tested in tests/docs/test_links.py, on one CLI run.

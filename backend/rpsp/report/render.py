@@ -234,8 +234,8 @@ def render_html(R: dict, figs: dict[str, str]) -> str:
          f"{fr['resolution']['n_h']}×{fr['resolution']['n_phi']}³"
          + (" (quick mode uses an explicit grid smaller than 'coarse' for the sweep and the optimisers so the "
             "report runs in under a minute; numbers shift by a few %)" if st["quick"] else "")
-         + ". Conventions: <code>/work/shared/MODEL.md</code> (twist-form Jacobians and λ_pt, D = 1, 4-D V_T, "
-           "virtual-work forces). Paper values are quoted as printed.</p>",
+         + ". Conventions: <code>docs/model.md</code> in the repository (twist-form Jacobians and λ_pt, D = 1, "
+           "4-D V_T, virtual-work forces). Paper values are quoted as printed.</p>",
          "<h2>Differences from the paper, each with the computed number</h2><ol>"]
     s += [f"<li><b>{esc(k)}.</b> {esc(v)}</li>" for k, v in R["findings"]]
     s.append("</ol>")
@@ -293,7 +293,7 @@ def render_html(R: dict, figs: dict[str, str]) -> str:
              f"differences). The machine's mass is {d1['mass_total']:.2f} kg, of which the cabin {d1['m_sc']:.1f} kg "
              f"sits 1.1 m above the platform: the potential-energy rate reaches {d1['dU_max_abs']:.1f} W (cabin alone "
              f"{d1['dU_cabin_max_abs']:.1f} W), the kinetic-energy rate {d1['dT_max_abs']:.1f} W. Table II's 588.6 W "
-             f"cannot come from this trajectory (MODEL.md: no combination of the paper's typos recovers it).</p>")
+             f"cannot come from this trajectory (docs/model.md: no combination of the paper's typos recovers it).</p>")
     s.append("<h2>Figs. 9–12: along the trajectory (red dashed: singular instants)</h2>")
     for k in ("fig9", "fig10", "fig11", "fig12"):
         s.append(img(k, k))
