@@ -26,14 +26,17 @@ def run(*args, env=None, timeout=120):
                           stdin=subprocess.DEVNULL, env=e)
 
 
-def assert_one_line_error(r, command: str, option: str, reason: str) -> str:
+def assert_one_line_error(r, command: str, option: str, reason: "str | re.Pattern") -> str:
     err = r.stderr.strip()
     assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
     assert "Traceback" not in r.stderr, r.stderr
     assert len(err.splitlines()) == 1, f"expected one stderr line, got:\n{r.stderr}"
     assert err.startswith(f"rpsp {command}: ") or (command == "" and err.startswith("rpsp: ")), err
     assert option in err, (option, err)
-    assert reason.lower() in err.lower(), (reason, err)
+    if isinstance(reason, re.Pattern):  # where the API's wording may move between schema and core
+        assert reason.search(err), (reason.pattern, err)
+    else:
+        assert reason.lower() in err.lower(), (reason, err)
     assert "it/s" not in err and "%|" not in err, f"a progress bar leaked into the error: {err}"
     return err
 
@@ -55,7 +58,8 @@ CASES = [
     (["sweep", "--n-a", "2", "--n-alpha", "2", "--resolution", "12x"], "--resolution", "N_HxN_PHI"),
     (["sweep", "--n-a", "2", "--n-alpha", "2", "--processes", "0"], "--processes", "greater than or equal to 1"),
     (["sweep", "--n-a", "2", "--n-alpha", "2", "--preset", "nope"], "--preset", "'default' or 'paper'"),
-    (["sweep", "--n-a", "2", "--n-alpha", "2", "--params", '{"kci_min": 2}'], "--params", "kci_min: must be < 1"),
+    (["sweep", "--n-a", "2", "--n-alpha", "2", "--params", '{"kci_min": 2}'], "--params",
+     re.compile(r"kci_min: (must be < 1|Input should be less than 1)")),
     (["sweep", "--n-a", "2", "--n-alpha", "2", "--params", '{"nope": 1}'], "--params", "nope"),
     (["sweep", "--n-a", "2", "--n-alpha", "2", "--params", "{"], "--params", "not valid JSON"),
     (["sweep", "--n-a", "2", "--n-alpha", "2", "--params", "[1]"], "--params", "JSON object"),
@@ -86,7 +90,8 @@ CASES = [
     (["evaluate", *DESIGN, "--resolution", "standardx"], "--resolution", "N_HxN_PHI"),
     (["evaluate", *DESIGN, "--resolution", "8x200"], "--resolution", "max_n_phi = 64"),
     (["evaluate", *DESIGN, "--preset", "nope"], "--preset", "'default' or 'paper'"),
-    (["evaluate", *DESIGN, "--params", '{"m_sc": -1}'], "--params", "m_sc: must be >= 0"),
+    (["evaluate", *DESIGN, "--params", '{"m_sc": -1}'], "--params",
+     re.compile(r"m_sc: (must be >= 0|Input should be greater than or equal to 0)")),
     (["evaluate", *DESIGN, "--params", '{"I_mp": [1, 2]}'], "--params", "I_mp"),
     # serve, worker, explorer, reproduce, and the command itself
     (["serve", "--port", "70000"], "--port", "[1, 65535]"),
@@ -110,11 +115,12 @@ CASES = [
 
 
 @pytest.fixture(scope="module")
-def case_results():
-    """Every case's subprocess, four at a time (each spends its ~1-2 s importing, not computing)."""
+def case_results(request):
+    """The selected cases' subprocesses, four at a time (each spends its ~1-2 s importing, not computing)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    keys = [tuple(c[0]) for c in CASES]
+    keys = [tuple(item.callspec.params["args"]) for item in request.session.items
+            if getattr(item, "originalname", "") == "test_bad_value_exit_2_one_line"] or [tuple(c[0]) for c in CASES]
     with ThreadPoolExecutor(4) as pool:
         return dict(zip(keys, pool.map(lambda k: run(*k), keys)))
 
