@@ -14,7 +14,8 @@ to O: eqs. 40, 41, 50, 55 double count). Actuator forces by virtual work: F = J_
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -24,8 +25,9 @@ from scipy.optimize import brentq
 
 from . import _fast
 from ._jet import Jet, chunked
-from .kinematics import CONSTRAINT_NAMES, as_poses, evaluate_constraints, jacobians
-from .trajectory import MAX_SAMPLES, Trajectory
+from .kinematics import (CONSTRAINT_NAMES, DET_FWD_NOISE, as_poses, det_fwd_relative, evaluate_constraints,
+                         jacobians, relative_det_fwd)
+from .trajectory import MAX_SAMPLES, Trajectory, check_times
 from .geometry import (Geometry, angular_velocity_acceleration, block_frames, geometry, leg_angular,
                        pose_jets_euler, pose_jets_twist)
 from .model import Model
@@ -274,11 +276,13 @@ class InverseDynamicsResult:
     kci: np.ndarray            # (n,)
     det_fwd: np.ndarray        # (n,)
     near_singular: np.ndarray  # (n,) bool, KCI < NEAR_SINGULAR_KCI
-    singular_times: list[float]
+    singular_times: list[float]  # s, isolated type-II singular instants (det J_fwd = 0)
     violations: dict[str, list[list[float]]]  # constraint name → [[t_from, t_to], ...]
     power_max: float = 0.0
     power_min: float = 0.0
-    force_max_abs: float = 0.0  # over samples that are not near-singular
+    force_max_abs: float = 0.0  # N, over samples that are not near-singular (NaN when every sample is)
+    force_max_abs_reason: str | None = None  # why force_max_abs is NaN
+    singular_intervals: list[list[float]] = field(default_factory=list)  # [[t_from, t_to], ...] s, singular throughout
 
     def to_dict(self) -> dict:
         def arr(x):
@@ -287,8 +291,10 @@ class InverseDynamicsResult:
                 "stroke_rates": self.stroke_rates.tolist(), "forces": arr(self.forces),
                 "powers": arr(self.powers), "power_total": self.power_total.tolist(),
                 "power_max": self.power_max, "power_min": self.power_min, "force_max_abs": self.force_max_abs,
+                "force_max_abs_reason": self.force_max_abs_reason,
                 "kci": self.kci.tolist(), "near_singular": self.near_singular.tolist(),
-                "singular_times": self.singular_times, "violations": self.violations}
+                "singular_times": self.singular_times, "singular_intervals": self.singular_intervals,
+                "violations": self.violations}
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
@@ -301,31 +307,67 @@ def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
     return [[float(t[s]), float(t[e])] for s, e in zip(starts, ends)]
 
 
+#: Two singular instants closer than this (s) are reported once (a root reached from both sides of a sample).
+SINGULAR_MERGE_S = 1e-6
+
+
+def _singular_scan(t: np.ndarray, rel: np.ndarray,
+                   refine: Callable[[float, float], float]) -> tuple[list[float], list[list[float]]]:
+    """Type-II singular instants and stretches from the relative det J_fwd ``rel`` at increasing times ``t``.
+
+    |rel| ≤ DET_FWD_NOISE counts as zero (rounding noise flips its sign at random). A sign change between two
+    samples is refined by ``refine(t_a, t_b)``; consecutive zero samples spanning more than SINGULAR_MERGE_S
+    are a stretch [t_from, t_to] (singular throughout, no instants reported inside), a shorter run (or one
+    zero sample) is an instant. Instants within SINGULAR_MERGE_S of each other are merged. NaN samples
+    (undefined geometry) are skipped.
+    """
+    sgn = np.sign(rel)
+    sgn[np.abs(rel) <= DET_FWD_NOISE] = 0.0
+    times: list[float] = []
+    intervals: list[list[float]] = []
+    n = len(t)
+    i = 0
+    while i < n:
+        if sgn[i] == 0:
+            j = i
+            while j + 1 < n and sgn[j + 1] == 0:
+                j += 1
+            if t[j] - t[i] > SINGULAR_MERGE_S:
+                intervals.append([float(t[i]), float(t[j])])
+            else:  # one sample, or a root finder's evaluations clustered on a crossing
+                times.append(float(t[i + int(np.argmin(np.abs(rel[i:j + 1])))]))
+            i = j + 1
+            continue
+        if i + 1 < n and sgn[i] * sgn[i + 1] < 0:
+            times.append(float(refine(t[i], t[i + 1])))
+        i += 1
+    merged: list[float] = []
+    for x in sorted(times):
+        if not merged or x - merged[-1] > SINGULAR_MERGE_S:
+            merged.append(x)
+    return merged, intervals
+
+
+def _trajectory_singularities(model: Model, trajectory: Trajectory, t: np.ndarray, rel: np.ndarray,
+                              xtol: float) -> tuple[list[float], list[list[float]]]:
+    def det_at(tt: float) -> float:
+        return float(jacobians(model, trajectory(np.array([tt]))[0]).det_fwd[0])
+
+    return _singular_scan(t, rel, lambda a, b: brentq(det_at, a, b, xtol=xtol))
+
+
 def singular_instants(model: Model, trajectory: Trajectory, t: np.ndarray | None = None,
                       det_fwd: np.ndarray | None = None, xtol: float = 1e-7) -> list[float]:
     """Instants where det J_fwd changes sign along the trajectory (type-II singularities), to ``xtol`` s.
 
     Sign changes between consecutive samples are bracketed and refined by Brent's method on
-    det J_fwd(q(t)); a sample where det J_fwd is exactly 0 is reported as is.
+    det J_fwd(q(t)); a sample where det J_fwd is zero (relative to its rows, at most DET_FWD_NOISE) is
+    reported as is, and a stretch of such samples is left out (see :func:`inverse_dynamics`'s
+    ``singular_intervals``). ``det_fwd`` is accepted for compatibility and ignored: the scan needs J_fwd.
     """
-    if t is None:
-        t = trajectory.sample(2001)
-    if det_fwd is None:
-        det_fwd = jacobians(model, trajectory(t)[0]).det_fwd
-
-    def det_at(tt: float) -> float:
-        return float(jacobians(model, trajectory(np.array([tt]))[0]).det_fwd[0])
-
-    out: list[float] = []
-    sgn = np.sign(det_fwd)
-    for i in range(len(t) - 1):
-        if sgn[i] == 0:
-            out.append(float(t[i]))
-        elif sgn[i] * sgn[i + 1] < 0:
-            out.append(float(brentq(det_at, t[i], t[i + 1], xtol=xtol)))
-    if len(t) and sgn[-1] == 0:
-        out.append(float(t[-1]))
-    return out
+    t = trajectory.sample(2001) if t is None else check_times(t)
+    jac = jacobians(model, trajectory(t)[0])
+    return _trajectory_singularities(model, trajectory, t, relative_det_fwd(jac.J_fwd, jac.det_fwd), xtol)[0]
 
 
 def inverse_dynamics(model: Model, trajectory: Trajectory, n_samples: int = 1001,
@@ -333,15 +375,18 @@ def inverse_dynamics(model: Model, trajectory: Trajectory, n_samples: int = 1001
     """Actuator forces, stroke rates and input powers along a trajectory (paper's eqs. 99-101, corrected).
 
     Forces by virtual work F = J_s^{-T}·Q (MODEL.md). Singular instants (sign changes of det J_fwd) are
-    located and reported; samples with KCI < 1e-3 are flagged ``near_singular`` and left out of
-    ``force_max_abs``. Constraint violations along the path are reported as time intervals.
+    located and reported, stretches where det J_fwd is zero throughout as ``singular_intervals``; samples
+    with KCI < 1e-3 are flagged ``near_singular`` and left out of ``force_max_abs`` (NaN, with
+    ``force_max_abs_reason``, when every sample is). Constraint violations along the path are reported as
+    time intervals. ``t`` (or ``n_samples``) holds at most MAX_SAMPLES times; a trajectory whose q, q̇ or q̈
+    is not finite is a ``ValueError``.
     """
     if t is None:
         if not (2 <= int(n_samples) <= MAX_SAMPLES):
             raise ValueError(f"n_samples: must be in [2, {MAX_SAMPLES}], got {n_samples}")
         t = trajectory.sample(int(n_samples))
-    t = np.asarray(t, dtype=float)
-    q, qd, qdd = trajectory(t)
+    t = check_times(t)
+    q, qd, qdd = trajectory.evaluate(t)
     as_poses(q, "trajectory")
     terms = dynamics_terms(model, q, qd, qdd)
     F, sing = actuator_forces(terms)
@@ -352,13 +397,21 @@ def inverse_dynamics(model: Model, trajectory: Trajectory, n_samples: int = 1001
     cons = evaluate_constraints(model, q, with_kci=True)
     violations = {name: _intervals(t, cons.violated[:, j]) for j, name in enumerate(CONSTRAINT_NAMES)
                   if cons.violated[:, j].any()}
-    Fok = np.abs(F[~near]) if (~near).any() else np.zeros((1, 4))
+    times, stretches = _trajectory_singularities(model, trajectory, t, relative_det_fwd(jac.J_fwd, jac.det_fwd),
+                                                 1e-7)
+    reason = None
+    if (~near).any():
+        force_max_abs = float(np.nanmax(np.abs(F[~near])))
+    else:
+        force_max_abs = math.nan
+        reason = (f"every one of the {len(t)} samples is near-singular (KCI < {NEAR_SINGULAR_KCI} or J_s "
+                  f"singular): the forces there are not meaningful, so there is no maximum to report")
     return InverseDynamicsResult(
         t=t, q=q, qd=qd, qdd=qdd, strokes=terms.s, stroke_rates=terms.sd, forces=F, powers=powers,
         power_total=p_total, energy=terms.T + terms.U, kci=jac.kci, det_fwd=jac.det_fwd, near_singular=near,
-        singular_times=singular_instants(model, trajectory, t, jac.det_fwd), violations=violations,
+        singular_times=times, violations=violations,
         power_max=float(np.max(p_total)), power_min=float(np.min(p_total)),
-        force_max_abs=float(np.nanmax(Fok)) if Fok.size else 0.0)
+        force_max_abs=force_max_abs, force_max_abs_reason=reason, singular_intervals=stretches)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -367,15 +420,31 @@ def inverse_dynamics(model: Model, trajectory: Trajectory, n_samples: int = 1001
 
 @dataclass
 class ForwardDynamicsResult:
-    t: np.ndarray            # (n,)
+    t: np.ndarray            # (n,) s
     q: np.ndarray            # (n, 4)
     qd: np.ndarray           # (n, 4)
     q_reference: np.ndarray | None
     deviation: np.ndarray | None   # (n,) max |q − q_ref| over coordinates
     max_deviation: float | None
     success: bool
-    message: str
+    message: str             # the integrator's message
     n_rhs: int
+    singular_times: list[float] = field(default_factory=list)  # s, type-II singularities the motion crossed
+    singular_intervals: list[list[float]] = field(default_factory=list)  # s, stretches singular throughout
+    force_peak: float = math.nan      # N, max |F_i| over every force fed to the integrator (NaN: none finite)
+    force_peak_t: float | None = None  # s, where force_peak was fed
+    warning: str | None = None        # set when the replay is not physically meaningful past some instant
+    reason: str | None = None         # why success is False
+
+
+class _ForwardStop(Exception):
+    """The integrator kept calling after the forces turned non-finite (a method that does not give up)."""
+
+
+#: After the first non-finite force the right-hand side returns NaN, which makes the integrator shrink its
+#: step until it gives up (DOP853: 241 such cheap calls in the mid-run test); this many abort it outright
+#: (an implicit method may raise on the NaN instead: that ends the run the same way).
+_MAX_CALLS_AFTER_NONFINITE = 20_000
 
 
 def forward_dynamics(model: Model, forces_fn: Callable[[float], np.ndarray], q0, qd0, t_end: float,
@@ -387,6 +456,13 @@ def forward_dynamics(model: Model, forces_fn: Callable[[float], np.ndarray], q0,
     ``forces_fn(t) -> (4,)`` gives the actuator forces (N). With ``reference`` the result carries the
     deviation from it. The open-loop machine is unstable (the cabin is an inverted pendulum, MODEL.md), so
     a replay of inverse-dynamics forces tracks its reference only for a second or two.
+
+    Forces that are not finite (at ``t_start`` or during the integration) end the run at once with
+    ``success = False`` and the ``reason``; the samples returned stop at the last accepted step. The
+    instants where the simulated motion crosses a type-II singularity (det J_fwd changes sign) are returned
+    as ``singular_times``, the largest force fed to the integrator as ``force_peak``, and a crossing sets
+    ``warning``: near it the forces diverge like 1/(t − t_s) and the replay is not physically meaningful past
+    the first crossing. ``t_eval`` holds at most MAX_SAMPLES times.
     """
     q0 = as_poses(q0, "q0")[0]
     qd0 = np.asarray(qd0, dtype=float).reshape(4)
@@ -394,31 +470,131 @@ def forward_dynamics(model: Model, forces_fn: Callable[[float], np.ndarray], q0,
         raise ValueError("qd0: must be finite")
     if not (np.isfinite(t_end) and t_end > t_start):
         raise ValueError(f"t_end: must be > t_start = {t_start}, got {t_end}")
-    n_rhs = 0
-
-    def rhs(tt, y):
-        nonlocal n_rhs
-        n_rhs += 1
-        q, qd = y[:4][None], y[4:][None]
-        d = dynamics_terms(model, q, qd, np.zeros_like(q))
-        F = np.asarray(forces_fn(tt), dtype=float).reshape(4)
-        tau = d.J_s[0].T @ F - d.Q[0]
-        return np.concatenate([qd[0], np.linalg.solve(d.M[0], tau)])
-
     if t_eval is None:
         t_eval = np.linspace(t_start, t_end, 201)
-    sol = solve_ivp(rhs, (t_start, t_end), np.concatenate([q0, qd0]), method=method, t_eval=t_eval,
-                    rtol=rtol, atol=atol)
-    q = sol.y[:4].T
-    qd = sol.y[4:].T
-    q_ref = dev = None
-    max_dev = None
-    if reference is not None:
-        q_ref = reference(sol.t)[0]
-        dev = np.abs(q - q_ref).max(axis=1)
-        max_dev = float(dev.max()) if dev.size else 0.0
-    return ForwardDynamicsResult(t=sol.t, q=q, qd=qd, q_reference=q_ref, deviation=dev, max_deviation=max_dev,
-                                 success=bool(sol.success), message=str(sol.message), n_rhs=n_rhs)
+    t_eval = check_times(t_eval, "t_eval")
+    n_rhs = 0
+    bad: dict | None = None  # the first non-finite evaluation
+    after_bad = 0
+    peak = [-1.0, None]
+
+    def accel(tt, y):
+        """(q̈, F, what is not finite or None) at state y and time tt."""
+        q, qd = y[:4][None], y[4:][None]
+        F = np.asarray(forces_fn(tt), dtype=float).reshape(4)
+        if not np.all(np.isfinite(F)):
+            return None, F, "forces"
+        d = dynamics_terms(model, q, qd, np.zeros_like(q))
+        tau = d.J_s[0].T @ F - d.Q[0]
+        try:
+            qdd = np.linalg.solve(d.M[0], tau)
+        except np.linalg.LinAlgError:
+            return None, F, "singular mass matrix"
+        return (qdd, F, None) if np.all(np.isfinite(qdd)) else (None, F, "accelerations")
+
+    def rhs(tt, y):
+        nonlocal n_rhs, bad, after_bad
+        n_rhs += 1
+        if bad is not None:
+            after_bad += 1
+            if after_bad > _MAX_CALLS_AFTER_NONFINITE:
+                raise _ForwardStop()
+            return np.full(8, np.nan)
+        qdd, F, what = accel(tt, y)
+        if what is not None:
+            bad = {"t": float(tt), "what": what, "F": F, "q": np.array(y[:4])}
+            return np.full(8, np.nan)
+        a = float(np.max(np.abs(F)))
+        if a > peak[0]:
+            peak[0], peak[1] = a, float(tt)
+        return np.concatenate([y[4:], qdd])
+
+    def stopped(t_done: float) -> str:
+        F = ", ".join(f"{x:.6g}" for x in bad["F"])
+        if bad["what"] == "forces":
+            why = f"forces_fn returned non-finite forces [{F}] N at t = {bad['t']:.9g} s"
+        elif bad["what"] == "singular mass matrix":
+            why = (f"the mass matrix is singular to working precision at t = {bad['t']:.9g} s "
+                   f"(pose q = [{', '.join(f'{x:.6g}' for x in bad['q'])}], forces [{F}] N)")
+        else:
+            why = (f"the accelerations are not finite at t = {bad['t']:.9g} s "
+                   f"(pose q = [{', '.join(f'{x:.6g}' for x in bad['q'])}], forces [{F}] N)")
+        return f"{why}; the integration stopped at t = {t_done:.9g} s"
+
+    def result(t, q, qd, success, message, reason, times=(), stretches=()):
+        q_ref = dev = None
+        max_dev = None
+        if reference is not None:
+            q_ref = reference(t)[0]
+            dev = np.abs(q - q_ref).max(axis=1)
+            max_dev = float(dev.max()) if dev.size else 0.0
+        warning = None
+        if times:
+            warning = (f"the motion crosses a type-II singularity (det J_fwd = 0) at t = "
+                       f"{', '.join(f'{x:.6g}' for x in times)} s, where the actuator forces diverge (peak "
+                       f"{peak[0]:.3g} N fed to the integrator at t = {peak[1]:.6g} s): the replay is not "
+                       f"physically meaningful past t = {times[0]:.6g} s")
+        elif stretches:
+            warning = (f"the motion stays on a type-II singularity (det J_fwd = 0) over "
+                       f"{', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in stretches)} s: the replay is not "
+                       f"physically meaningful past t = {stretches[0][0]:.6g} s")
+        return ForwardDynamicsResult(
+            t=t, q=q, qd=qd, q_reference=q_ref, deviation=dev, max_deviation=max_dev, success=success,
+            message=message, n_rhs=n_rhs, singular_times=list(times), singular_intervals=list(stretches),
+            force_peak=peak[0] if peak[1] is not None else math.nan, force_peak_t=peak[1], warning=warning,
+            reason=reason)
+
+    y0 = np.concatenate([q0, qd0])
+    t_first = np.array([float(t_start)])
+    # a NaN first derivative gives SciPy a NaN first step, and DOP853 then never returns: check it first
+    _, F0, what = accel(t_start, y0)
+    if what is not None:
+        bad = {"t": float(t_start), "what": what, "F": F0, "q": q0}
+        why = stopped(float(t_start))
+        return result(t_first, q0[None], qd0[None], False, why, why)
+
+    # the event function is called at every accepted step (and by SciPy's root finder on the step's
+    # interpolant): it logs the relative det J_fwd of the simulated motion, whose sign changes are crossings
+    log_t: list[float] = []
+    log_rel: list[float] = []
+
+    def det_event(tt, y):
+        v = float(det_fwd_relative(model, y[:4])[0])
+        log_t.append(float(tt))
+        log_rel.append(v)
+        return v
+
+    try:
+        sol = solve_ivp(rhs, (t_start, t_end), y0, method=method, t_eval=t_eval,
+                        rtol=rtol, atol=atol, events=det_event)
+    except (_ForwardStop, ValueError, np.linalg.LinAlgError):
+        if bad is None:
+            raise
+        why = stopped(float(t_start))
+        return result(t_first, q0[None], qd0[None], False, why, why)
+    if len(sol.t):
+        t_out, q, qd = np.asarray(sol.t), sol.y[:4].T, sol.y[4:].T
+    else:  # not one accepted step
+        t_out, q, qd = t_first, q0[None], qd0[None]
+    success = bool(sol.success) and bad is None
+    reason = None
+    if bad is not None:
+        reason = stopped(max(log_t) if log_t else float(t_start))
+    elif not success:
+        reason = f"the integrator failed: {sol.message}"
+    times: list[float] = []
+    stretches: list[list[float]] = []
+    if log_t:
+        order = np.argsort(np.asarray(log_t), kind="stable")
+        lt, lr = np.asarray(log_t)[order], np.asarray(log_rel)[order]
+        roots = np.asarray(sol.t_events[0]) if sol.t_events is not None else np.zeros(0)
+
+        def refine(a: float, b: float) -> float:
+            inside = roots[(roots >= a) & (roots <= b)]
+            return float(inside[0]) if inside.size else 0.5 * (a + b)
+
+        times, stretches = _singular_scan(lt, lr, refine)
+    return result(t_out, q, qd, success, str(sol.message), reason, times, stretches)
 
 
 def inverse_dynamics_forces_fn(model: Model, trajectory: Trajectory) -> Callable[[float], np.ndarray]:

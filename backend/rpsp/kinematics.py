@@ -28,8 +28,19 @@ CONSTRAINT_NAMES: tuple[str, ...] = (
 
 #: Euler-angle domain: φy must stay away from ±π/2 (Euler-rate singularity).
 PHI_Y_LIMIT = np.pi / 2 - 1e-6
-#: Poses whose J_s_twist has KCI below this are reported as singular.
+#: Poses whose J_s_twist has KCI below this are reported as singular (forward kinematics flags such a
+#: solution: the strokes do not determine the pose there). At alpha = pi/4, untilted, the KCI is rounding
+#: noise (3.4e-17, 4.5e-32 and 1.2e-16 at the three solutions of the forward-kinematics test).
 SINGULAR_KCI = 1e-9
+#: |det J_fwd| / prod_i |row_i of J_fwd| (Hadamard's bound, so in [0, 1]) at or below this is rounding noise,
+#: i.e. a singular pose: it is 4e-16 at most along an untilted path of (0.7, pi/4), and 1.75e-10 at least
+#: over 20,000 random poses (h in [1.6, 2.1] m, angles in [-0.5, 0.5] rad) of (0.83, 0.46).
+DET_FWD_NOISE = 1e-12
+#: Forward kinematics damps J^T J with max(damping, this * ||J^T J||_F): the fixed 1e-9 alone vanishes in
+#: rounding when ||J^T J||_F is large (2.1e9 and 1.2e8 at two far starts that raised LinAlgError). Poses
+#: meeting eqs. 96c-f have ||J^T J||_F <= 9.3 (the five Table I designs, 200,000 random poses), far below
+#: the 1000 where this term would exceed 1e-9, so solves there are unchanged bit for bit.
+FK_RELATIVE_DAMPING = 1e-12
 
 
 def as_poses(q, name: str = "q") -> np.ndarray:
@@ -154,6 +165,57 @@ def jacobians(model: Model, q) -> Jacobians:
     return chunked(lambda qq: _jacobians(model, qq), q.shape[0], q)
 
 
+def _forward_jacobian(u: np.ndarray, r: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """J_fwd of eq. 7b from u_i = (e_i × f_i) × r_i, the P-joint axes r_i and the slider offsets b_i."""
+    return np.concatenate([u[..., 2:3], b[..., None] * np.cross(r, u)], axis=-1)
+
+
+def relative_det_fwd(J_fwd: np.ndarray, det_fwd: np.ndarray | None = None) -> np.ndarray:
+    """det J_fwd / ∏ |rows of J_fwd| (N,): scale-free, in [−1, 1]; |value| ≤ DET_FWD_NOISE is a singular pose
+    (NaN where J_fwd is not finite)."""
+    det = np.linalg.det(J_fwd) if det_fwd is None else det_fwd
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = det / np.prod(np.linalg.norm(J_fwd, axis=-1), axis=-1)
+    return np.where(np.isfinite(rel), rel, np.where(np.isfinite(det), 0.0, np.nan))
+
+
+def _cross3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x × y on the last axis, written out (np.cross costs more than the rest on a single pose)."""
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    return np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], -1)
+
+
+def det_fwd_relative(model: Model, q: np.ndarray) -> np.ndarray:
+    """:func:`relative_det_fwd` at N poses (N, 4), from the positions alone (no KCI, no validation: NaN
+    where the geometry is undefined). Written out for the event function of a forward integration, which
+    calls it at every step: the formulas of :mod:`rpsp.geometry` (R = Rz·Ry·Rx, b_i = a/(r_i·e_i),
+    B_i = h·k + b_i·r_i) without jets."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sx, cx = np.sin(q[:, 1]), np.cos(q[:, 1])
+        sy, cy = np.sin(q[:, 2]), np.cos(q[:, 2])
+        sz, cz = np.sin(q[:, 3]), np.cos(q[:, 3])
+        # columns of R applied to r_mp,i = (x, y, 0): r_i = x·R[:, 0] + y·R[:, 1]
+        R0 = np.stack([cz * cy, sz * cy, -sy], -1)
+        R1 = np.stack([cz * sy * sx - sz * cx, sz * sy * sx + cz * cx, cy * sx], -1)
+        rmp = model.r_mp
+        r = rmp[None, :, 0, None] * R0[:, None, :] + rmp[None, :, 1, None] * R1[:, None, :]
+        e = np.broadcast_to(model.e, r.shape)
+        re = np.sum(r * e, axis=-1)
+        b = np.where(re > 1e-12, model.a / re, np.nan)
+        d = b[..., None] * r - model.a * e
+        d[..., 2] += q[:, 0:1]
+        f = d / np.sqrt(np.sum(d * d, axis=-1, keepdims=True))
+        u = _cross3(_cross3(e, f), r)
+        J = np.concatenate([u[..., 2:3], b[..., None] * _cross3(r, u)], axis=-1)
+    finite = np.all(np.isfinite(J), axis=(-1, -2))
+    out = np.full(q.shape[0], np.nan)
+    if finite.any():
+        out[finite] = relative_det_fwd(J[finite])
+    return out
+
+
 def _jacobians(model: Model, q: np.ndarray) -> Jacobians:
     J_s, g = stroke_jacobian(model, q)
     E = euler_rate_matrix(q[:, 1:4])
@@ -164,7 +226,7 @@ def _jacobians(model: Model, q: np.ndarray) -> Jacobians:
     d = np.einsum("nij,nij->ni", u, f)  # eq. 8
     J_inv = np.zeros(q.shape[:1] + (4, 4))
     J_inv[:, range(4), range(4)] = d
-    J_fwd = np.concatenate([u[..., 2:3], b[..., None] * np.cross(r, u)], axis=-1)
+    J_fwd = _forward_jacobian(u, r, b)
     det_fwd = np.linalg.det(J_fwd)
     with np.errstate(divide="ignore", invalid="ignore"):
         ok = np.abs(det_fwd) > 1e-14
@@ -250,6 +312,9 @@ class ForwardKinematicsResult:
     converged: np.ndarray  # (N,) bool
     iterations: np.ndarray  # (N,) int
     residual: np.ndarray   # (N,) max |s(q) − s| in m
+    kci: np.ndarray | None = None       # (N,) KCI (1) of the final pose
+    singular: np.ndarray | None = None  # (N,) bool, kci < singular_kci: the strokes do not fix the pose there
+    singular_kci: float = SINGULAR_KCI  # (1) the threshold used
 
 
 #: Default initial pose for forward kinematics: the middle of the stroke range, untilted.
@@ -265,13 +330,30 @@ def default_initial_pose(model: Model) -> np.ndarray:
     return np.array([h, 0.0, 0.0, 0.0])
 
 
+def _damped_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Batched A⁻¹·b; a matrix LAPACK still finds singular gets a zero step (and so stays unconverged)."""
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        out = np.zeros(b.shape)
+        for i in range(A.shape[0]):
+            try:
+                out[i] = np.linalg.solve(A[i], b[i])
+            except np.linalg.LinAlgError:
+                pass
+        return np.where(np.isfinite(out), out, 0.0)
+
+
 def forward_kinematics(model: Model, s, q0=None, tol: float = 1e-12, max_iter: int = 50,
-                       damping: float = 1e-9) -> ForwardKinematicsResult:
+                       damping: float = 1e-9, singular_kci: float = SINGULAR_KCI) -> ForwardKinematicsResult:
     """Poses that produce the strokes ``s`` (N, 4), by a damped Newton method on s(q) − s = 0.
 
     Starts from ``q0`` (N, 4) or (4,) or :func:`default_initial_pose`; steps are Levenberg-Marquardt damped
-    and halved while the residual does not decrease. Reports per pose whether it converged (residual ≤ tol
-    in metres); a stroke set no pose reaches ends with ``converged = False``.
+    (by ``max(damping, FK_RELATIVE_DAMPING·‖JᵀJ‖_F)``) and halved while the residual does not decrease.
+    Reports per pose whether it converged (residual ≤ tol in metres); a stroke set no pose reaches ends with
+    ``converged = False``, never an exception. A final pose whose KCI is below ``singular_kci`` is flagged
+    ``singular``: there the strokes do not determine the pose (e.g. alpha = pi/4, untilted: heave and yaw
+    change all four strokes alike), so a converged answer is one of many.
     """
     s = np.asarray(s, dtype=float)
     if s.ndim == 1:
@@ -309,8 +391,10 @@ def forward_kinematics(model: Model, s, q0=None, tol: float = 1e-12, max_iter: i
         J, _ = stroke_jacobian(model, qa)
         J = np.where(np.isfinite(J), J, 0.0)
         JT = np.swapaxes(J, 1, 2)
-        A = JT @ J + damping * np.eye(4)
-        step = -np.linalg.solve(A, (JT @ r[..., None]))[..., 0]
+        JTJ = JT @ J
+        mu = np.maximum(damping, FK_RELATIVE_DAMPING * np.linalg.norm(JTJ, axis=(1, 2)))
+        A = JTJ + mu[:, None, None] * np.eye(4)
+        step = -_damped_solve(A, JT @ r[..., None])[..., 0]
         lam = np.ones(idx.size)
         for _ in range(20):
             trial = qa + lam[:, None] * step
@@ -325,4 +409,6 @@ def forward_kinematics(model: Model, s, q0=None, tol: float = 1e-12, max_iter: i
         iters[idx] += 1
     idx = np.arange(N)
     final = np.abs(residual(q)).max(axis=1)
-    return ForwardKinematicsResult(q=q, converged=final <= max(tol, 1e-10), iterations=iters, residual=final)
+    k = jacobians(model, q).kci
+    return ForwardKinematicsResult(q=q, converged=final <= max(tol, 1e-10), iterations=iters, residual=final,
+                                   kci=k, singular=k < singular_kci, singular_kci=float(singular_kci))

@@ -15,10 +15,15 @@ import dataclasses
 import hashlib
 import json
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
+
+#: Smallest spherical-joint range accepted (rad): the workspace lattice's cell is 2·gamma_max/n_phi, and a
+#: gamma_max of 5e-324 (found by schemathesis) made it 0 and the evaluation divide by zero.
+GAMMA_MAX_MIN = 1e-3
 
 #: Bumped whenever a formula changes a number; part of every cache key.
 MODEL_VERSION = "1"
@@ -109,7 +114,7 @@ TABLE_I_DESIGNS: dict[str, tuple[float, float]] = {
 
 
 def _as_inertia(name: str, value: Any) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = _numeric_array(name, value)
     if arr.shape == (3,):
         arr = np.diag(arr)
     if arr.shape != (3, 3):
@@ -226,12 +231,34 @@ _E_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1
 _E_AXES.setflags(write=False)
 
 
+def _is_real(value: Any) -> bool:
+    """A real number: int, float, numpy integer/floating scalar or 0-d array; not bool, str or anything else."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _all_real(raw: Any) -> bool:
+    if isinstance(raw, np.ndarray) and raw.ndim > 0:
+        return raw.dtype.kind in "iuf"
+    if isinstance(raw, (list, tuple)):
+        return all(_all_real(v) for v in raw)
+    return _is_real(raw)
+
+
+def _numeric_array(name: str, raw: Any) -> np.ndarray:
+    """``raw`` as a float array, refusing bools, strings and other non-numbers anywhere inside it."""
+    if not _all_real(raw):
+        raise ValueError(f"{name}: must be numbers (int or float, not bool or str), got {raw!r}")
+    try:
+        return np.asarray(raw, dtype=float)
+    except ValueError:  # a ragged nesting
+        raise ValueError(f"{name}: must be 3 numbers or a 3x3 matrix, got {raw!r}") from None
+
+
 def _check_scalar(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: must be a number, got {value!r}") from None
+    if not _is_real(value):
+        raise ValueError(f"{name}: must be a number (int or float, not bool or str), got {value!r}")
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{name}: must be finite, got {v}")
@@ -250,7 +277,7 @@ def _build(a: Any, alpha: Any, preset: str, params: Mapping[str, Any]) -> Model:
         if info.kind == "inertia":
             values[name] = _as_inertia(name, raw)
         elif info.kind == "vector3":
-            arr = np.asarray(raw, dtype=float)
+            arr = _numeric_array(name, raw)
             if arr.shape != (3,) or not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name}: must be 3 finite numbers, got {raw!r}")
             values[name] = arr
@@ -270,6 +297,9 @@ def _build(a: Any, alpha: Any, preset: str, params: Mapping[str, Any]) -> Model:
         raise ValueError(f"b_min: must be < b_max, got {values['b_min']} >= {values['b_max']}")
     if values["gamma_max"] > math.pi / 2:
         raise ValueError(f"gamma_max: must be <= pi/2 rad, got {values['gamma_max']}")
+    if values["gamma_max"] < GAMMA_MAX_MIN:
+        raise ValueError(f"gamma_max: must be >= {GAMMA_MAX_MIN} rad (a joint that cannot turn leaves no "
+                         f"workspace to grid), got {values['gamma_max']}")
     if values["kci_min"] >= 1.0:
         raise ValueError(f"kci_min: must be < 1 (KCI is at most 1), got {values['kci_min']}")
     if values["l_cyl"] > values["s_max"] or values["l_pis"] > values["s_max"]:

@@ -32,9 +32,40 @@ class Trajectory:
         return self.fn(t)
 
     def sample(self, n: int) -> np.ndarray:
-        if n < 2:
-            raise ValueError(f"n_samples: must be >= 2, got {n}")
+        if not (2 <= n <= MAX_SAMPLES):
+            raise ValueError(f"n_samples: must be in [2, {MAX_SAMPLES}], got {n}")
         return np.linspace(self.t_start, self.t_end, n)
+
+    def evaluate(self, t, name: str = "trajectory") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``self(t)`` for times checked by :func:`check_times`, with every output checked to be a finite
+        (n, 4) array: a ``ValueError`` naming q, q̇ or q̈ and the first bad time otherwise."""
+        t = check_times(t)
+        out = self(t)
+        if not (isinstance(out, tuple) and len(out) == 3):
+            raise ValueError(f"{name}: must return (q, qd, qdd), got {type(out).__name__}")
+        res = []
+        for label, x in zip(("q", "qd", "qdd"), out):
+            x = np.asarray(x, dtype=float)
+            if x.shape != (t.size, 4):
+                raise ValueError(f"{name}: {label} must have shape ({t.size}, 4), got {x.shape}")
+            bad = ~np.all(np.isfinite(x), axis=1)
+            if bad.any():
+                k = int(np.argmax(bad))
+                raise ValueError(f"{name}: {label} is NaN or inf at t = {t[k]:.9g} s (sample {k})")
+            res.append(x)
+        return res[0], res[1], res[2]
+
+
+def check_times(t, name: str = "t") -> np.ndarray:
+    """Sample times as a float array: 1-D, finite, 1 to MAX_SAMPLES of them (the one cap on every path)."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"{name}: must be a non-empty 1-D array of times, got shape {t.shape}")
+    if t.size > MAX_SAMPLES:
+        raise ValueError(f"{name}: at most {MAX_SAMPLES} samples, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{name}: times must be finite (no NaN or inf)")
+    return t
 
 
 def _paper(t: np.ndarray):

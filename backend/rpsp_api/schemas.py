@@ -177,6 +177,13 @@ class InverseDynamicsResponse(BaseModel):
     power_max: float | None
     power_min: float | None
     singular_times: list[float | None] = Field(..., description="Instants of a type-II singularity (s).")
+    singular_intervals: list[list[float | None]] = Field(
+        default_factory=list, description="Time intervals [[t_from, t_to], ...] (s) over which the trajectory "
+                                          "stays on a type-II singularity (det J_fwd zero to rounding).")
+    force_max_abs: float | None = Field(
+        None, description="Largest |actuator force| (N) over the samples that are not near-singular "
+                          "(KCI >= 1e-3); null when every sample is (see force_max_abs_reason).")
+    force_max_abs_reason: str | None = Field(None, description="Why force_max_abs is null.")
     violations: dict[str, list[list[float | None]]] = Field(
         ..., description="Constraint name -> time intervals [[t_from, t_to], ...] (s) where it is violated.")
 
@@ -191,10 +198,28 @@ class ForwardDynamicsRequest(Strict):
 
 class ForwardDynamicsResponse(BaseModel):
     model_config = ConfigDict(extra="allow")
-    t: list[float | None]
-    q: list[list[float | None]]
-    q_reference: list[list[float | None]]
-    max_deviation: float | None
+    t: list[float | None] = Field(..., description="Sample times (s); they stop at the last accepted step "
+                                                   "when success is false.")
+    q: list[list[float | None]] = Field(..., description="Simulated poses [h (m), phi_x, phi_y, phi_z (rad)].")
+    q_reference: list[list[float | None]] = Field(..., description="The trajectory's poses at t (m, rad).")
+    max_deviation: float | None = Field(..., description="max |q - q_reference| over samples and coordinates "
+                                                         "(m or rad).")
+    success: bool = Field(..., description="False when the integration did not reach t_end (see reason).")
+    message: str = Field(..., description="The integrator's own message.")
+    reason: str | None = Field(None, description="Why success is false, e.g. non-finite forces at a singular "
+                                                 "pose, with the time (s).")
+    warning: str | None = Field(None, description="Set when the motion crosses or stays on a type-II "
+                                                  "singularity: the replay is not physically meaningful past "
+                                                  "the time (s) it names.")
+    singular_times: list[float | None] = Field(
+        default_factory=list, description="Instants (s) where the simulated motion crosses a type-II "
+                                          "singularity (det J_fwd changes sign).")
+    singular_intervals: list[list[float | None]] = Field(
+        default_factory=list, description="Time intervals [[t_from, t_to], ...] (s) over which the simulated "
+                                          "motion stays on a type-II singularity.")
+    force_peak: float | None = Field(None, description="Largest |actuator force| (N) fed to the integrator; "
+                                                       "null when none was finite.")
+    force_peak_t: float | None = Field(None, description="Time (s) at which force_peak was fed.")
 
 
 # ---- jobs -------------------------------------------------------------------------------------------

@@ -255,7 +255,8 @@ def inverse_dynamics(design: dict, traj: dict, n_samples: int) -> dict:
     model = build_model(design)
     r = idyn(model, trajectory_of(traj), n_samples=int(n_samples))
     keys = ("t", "q", "stroke_rates", "forces", "powers", "power_total", "power_max", "power_min",
-            "singular_times", "strokes", "kci", "near_singular", "force_max_abs")
+            "singular_times", "singular_intervals", "strokes", "kci", "near_singular", "force_max_abs",
+            "force_max_abs_reason")
     out = {k: finite(getattr(r, k)) for k in keys if hasattr(r, k)}
     out["violations"] = finite({str(k): [list(iv) for iv in v] for k, v in (r.violations or {}).items()})
     return out
@@ -270,6 +271,9 @@ def forward_dynamics(design: dict, traj: dict, t_end: float, n_samples: int, max
 
     The integration is stopped after ``max_wall_s`` seconds of wall time (a stiff or exploding motion can
     make the adaptive integrator crawl): that is a 422 naming ``max_forward_wall_s``, never a hung request.
+    Non-finite forces (a trajectory on a singular pose) end it at once with ``success: false`` and the
+    ``reason``; a crossed type-II singularity is reported in ``singular_times`` and ``warning``, with the
+    peak force fed to the integrator (``force_peak``, N).
     """
     from rpsp import dynamics
 
@@ -296,7 +300,9 @@ def forward_dynamics(design: dict, traj: dict, t_end: float, n_samples: int, max
                                               f"the parameters") from None
     return {"t": finite(r.t), "q": finite(r.q), "q_reference": finite(r.q_reference),
             "max_deviation": finite(r.max_deviation), "deviation": finite(r.deviation),
-            "success": bool(r.success), "message": str(r.message)}
+            "success": bool(r.success), "message": str(r.message), "reason": r.reason, "warning": r.warning,
+            "singular_times": finite(list(r.singular_times)), "singular_intervals": finite(r.singular_intervals),
+            "force_peak": finite(r.force_peak), "force_peak_t": finite(r.force_peak_t)}
 
 
 # ---- tables and job validation ---------------------------------------------------------------------

@@ -162,3 +162,55 @@ def test_forward_simulation_has_a_wall_time_budget():
         assert r.status_code == 422 and "max_forward_wall_s" in r.text
         assert r.json()["detail"][0]["loc"] == ["body", "t_end"]
     app.state.services.close()
+
+
+# ---- audit regressions: singular poses in the dynamics routes -----------------------------------------
+def test_forward_from_a_singular_start_answers_at_once_with_the_reason():
+    """The forces are NaN at t0 (untilted pose of alpha = pi/4): the route used to block for the whole wall
+    budget and then answer a 422 blaming t_end."""
+    t = np.linspace(0.0, 1.0, 8)
+    q = np.column_stack([1.9 + 0.05 * t, 0.1 * t, 0.05 * t, 0.0 * t])
+    body = {"design": {"a": 0.5, "alpha": float(np.pi / 4), "params": {"kci_min": 0.0}},
+            "trajectory": {"kind": "samples", "t": t.tolist(), "q": q.tolist()}, "t_end": 0.5, "n_samples": 20}
+    app = create_app(make_settings(max_forward_wall_s=20.0))
+    with TestClient(app) as c:
+        t0 = time.perf_counter()
+        r = c.post("/api/v1/dynamics/forward", json=body)
+        wall = time.perf_counter() - t0
+    app.state.services.close()
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["success"] is False and "non-finite forces" in out["reason"] and "t = 0 s" in out["reason"]
+    assert out["t"] == [0.0] and out["force_peak"] is None
+    assert wall < 5.0
+
+
+def test_forward_through_a_singularity_carries_instants_peak_and_warning():
+    app = create_app(make_settings(max_t_end=1.2))
+    with TestClient(app) as c:
+        r = c.post("/api/v1/dynamics/forward", json={"design": {"a": 0.96, "alpha": 0.69},
+                                                     "trajectory": {"kind": "paper"}, "t_end": 1.2,
+                                                     "n_samples": 20})
+    app.state.services.close()
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["success"] is True and out["reason"] is None
+    assert len(out["singular_times"]) == 1 and abs(out["singular_times"][0] - 0.5594) < 1e-4
+    assert out["force_peak"] > 1e6 and abs(out["force_peak_t"] - 0.5594) < 1e-3
+    assert "not physically meaningful" in out["warning"]
+
+
+def test_inverse_singular_throughout_reports_no_maximum_and_no_noise_instants(client):
+    t = np.linspace(0.0, 1.0, 10)
+    q = np.column_stack([1.9 + 0.05 * t, 0 * t, 0 * t, 0.3 * t])
+    r = client.post("/api/v1/dynamics/inverse", json={"design": {"a": 0.7, "alpha": float(np.pi / 4)},
+                                                      "trajectory": {"kind": "samples", "t": t.tolist(),
+                                                                     "q": q.tolist()}, "n_samples": 101})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["force_max_abs"] is None and "near-singular" in out["force_max_abs_reason"]
+    assert out["singular_times"] == [] and out["singular_intervals"] == [[0.0, 1.0]]
+    # a regular design: a number and no reason
+    r = client.post("/api/v1/dynamics/inverse", json={"design": DESIGN, "trajectory": {"kind": "paper"},
+                                                      "n_samples": 51})
+    assert r.json()["force_max_abs"] > 0 and r.json()["force_max_abs_reason"] is None

@@ -8,7 +8,7 @@ import pytest
 
 from rpsp.dynamics import (body_states, dynamics_terms, energies, forward_dynamics, gravity_vector,
                            inverse_dynamics, inverse_dynamics_forces_fn, leg_kinetic_energy, leg_power,
-                           leg_power_tensor, mass_matrix, nonlinear_effects)
+                           leg_power_tensor, mass_matrix, nonlinear_effects, singular_instants)
 from rpsp.geometry import pose_jets_euler, rotation_matrix
 from rpsp.kinematics import euler_rates_to_twist, inverse_kinematics
 from rpsp.model import make_model
@@ -273,3 +273,138 @@ def test_compiled_dynamics_equal_numpy_reference():
     z = np.zeros((1, 4))
     assert np.isnan(dynamics_terms(m, bad, z, z, backend="numba").s).any() == np.isnan(
         dynamics_terms(m, bad, z, z, backend="numpy").s).any()
+
+
+# ---- audit regressions: singular poses, non-finite forces, sample caps --------------------------------
+def _run_with_timeout(fn, timeout):
+    """fn() in a daemon thread: (finished, result or exception, wall s) — a hang fails the test, not the run."""
+    import threading
+    import time as _time
+    box = {}
+
+    def target():
+        try:
+            box["r"] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed back to the test
+            box["r"] = exc
+    th = threading.Thread(target=target, daemon=True)
+    t0 = _time.perf_counter()
+    th.start()
+    th.join(timeout)
+    return not th.is_alive(), box.get("r"), _time.perf_counter() - t0
+
+
+def _singular_start():
+    """A spline trajectory of (0.5, pi/4) starting on its untilted, singular pose (J_s rank-deficient)."""
+    m = make_model(0.5, math.pi / 4, params={"kci_min": 0.0})
+    t = np.linspace(0.0, 1.0, 8)
+    tr = spline_trajectory(t, np.column_stack([1.9 + 0.05 * t, 0.1 * t, 0.05 * t, 0.0 * t]))
+    return m, tr
+
+
+def test_forward_dynamics_answers_at_once_when_the_forces_are_nan_at_t0():
+    m, tr = _singular_start()
+    q0, qd0, _ = tr(np.array([0.0]))
+    fn = inverse_dynamics_forces_fn(m, tr)
+    assert np.isnan(fn(0.0)).all()
+    done, r, wall = _run_with_timeout(lambda: forward_dynamics(m, fn, q0[0], qd0[0], 1.0, reference=tr), 30.0)
+    assert done, "forward_dynamics hung on NaN forces at t0"
+    assert not isinstance(r, BaseException), r
+    assert r.success is False and "non-finite forces" in r.reason and "t = 0 s" in r.reason
+    assert r.t.tolist() == [0.0] and np.array_equal(r.q[0], q0[0]) and r.max_deviation == 0.0
+    assert wall < 5.0
+
+
+def test_forward_dynamics_stops_on_nan_forces_mid_run(model):
+    traj = paper_trajectory()
+    q0, qd0, _ = traj(np.array([0.0]))
+    fn = inverse_dynamics_forces_fn(model, traj)
+    full = forward_dynamics(model, fn, q0[0], qd0[0], 1.0, reference=traj)
+    part = forward_dynamics(model, lambda t: fn(t) if t < 0.3 else np.full(4, np.nan), q0[0], qd0[0], 1.0,
+                            reference=traj)
+    assert not part.success and "non-finite forces" in part.reason
+    assert 0.0 < part.t[-1] < 0.3
+    n = len(part.t)
+    assert np.array_equal(part.q, full.q[:n])  # what was integrated before the NaN is the same replay
+    assert full.success and full.reason is None and full.warning is None
+
+
+def test_forward_replay_through_a_singularity_says_so():
+    """(0.96, 0.69) on eq. 98 crosses det J_fwd = 0 at 0.5594 s: the replay still 'succeeds' (the forces are
+    exact), but the forces fed near the crossing reach 1.39e7 N and the result must say so."""
+    m = make_model(0.96, 0.69)
+    traj = paper_trajectory()
+    q0, qd0, _ = traj(np.array([0.0]))
+    r = forward_dynamics(m, inverse_dynamics_forces_fn(m, traj), q0[0], qd0[0], 1.2, reference=traj)
+    ts = inverse_dynamics(m, traj, 2001).singular_times
+    assert r.success
+    assert len(r.singular_times) == 1 and abs(r.singular_times[0] - ts[0]) < 1e-6
+    assert r.force_peak > 1e6 and abs(r.force_peak_t - ts[0]) < 1e-3
+    assert r.warning is not None and "not physically meaningful" in r.warning and "0.5594" in r.warning
+    # the regular design: no crossing, no warning, a peak equal to the largest inverse-dynamics force
+    m1 = make_model(0.83, 0.46)
+    r1 = forward_dynamics(m1, inverse_dynamics_forces_fn(m1, traj), q0[0], qd0[0], 1.0, reference=traj)
+    assert r1.singular_times == [] and r1.warning is None
+    F = inverse_dynamics(m1, traj, t=np.linspace(0.0, 1.0, 2001)).forces
+    assert r1.force_peak >= np.abs(F).max() * (1 - 1e-9) and r1.force_peak < 1e3
+
+
+def test_trajectory_singular_throughout():
+    """alpha = pi/4, untilted: det J_fwd is rounding noise (|rel| <= 4e-16) whose sign flips at random."""
+    m = make_model(0.7, math.pi / 4)
+    t = np.linspace(0.0, 1.0, 10)
+    tr = spline_trajectory(t, np.column_stack([1.9 + 0.05 * t, 0 * t, 0 * t, 0.3 * t]))
+    r = inverse_dynamics(m, tr, 1001)
+    assert r.near_singular.all()
+    assert math.isnan(r.force_max_abs) and "near-singular" in r.force_max_abs_reason
+    assert r.singular_times == []  # no instants made of noise
+    assert r.singular_intervals == [[0.0, 1.0]]
+    assert singular_instants(m, tr) == []
+
+
+def test_singular_instants_are_not_duplicated():
+    """A root finder's evaluations clustered on one crossing, or two roots closer than SINGULAR_MERGE_S,
+    give one instant."""
+    from rpsp.dynamics import SINGULAR_MERGE_S, _singular_scan
+    t = np.array([0.0, 0.5, 0.5 + 1e-12, 0.5 + 2e-12, 1.0])
+    rel = np.array([0.4, 3e-13, -2e-16, -4e-13, -0.4])
+    assert _singular_scan(t, rel, lambda a, b: 0.5 * (a + b)) == ([0.5 + 1e-12], [])
+    # noise-free sign flips on both sides of one sample, 0.2·SINGULAR_MERGE_S apart
+    t = np.array([0.0, 0.1, 0.1 + 0.2 * SINGULAR_MERGE_S, 0.1 + 0.4 * SINGULAR_MERGE_S])
+    times, _ = _singular_scan(t, np.array([1.0, 1.0, -1e-3, 1.0]), lambda a, b: 0.5 * (a + b))
+    assert times == [0.1 + 0.1 * SINGULAR_MERGE_S]
+
+
+def test_explicit_times_have_the_sample_cap():
+    from rpsp.trajectory import MAX_SAMPLES
+    m = make_model(0.83, 0.46)
+    traj = paper_trajectory()
+    t = np.linspace(0.0, 1.0, MAX_SAMPLES + 1)
+    import time as _time
+    t0 = _time.perf_counter()
+    with pytest.raises(ValueError, match=r"^t: at most 100000 samples"):
+        inverse_dynamics(m, traj, t=t)
+    with pytest.raises(ValueError, match=r"^t: at most"):
+        singular_instants(m, traj, t=t)
+    q0, qd0, _ = traj(np.array([0.0]))
+    with pytest.raises(ValueError, match=r"^t_eval: at most"):
+        forward_dynamics(m, inverse_dynamics_forces_fn(m, traj), q0[0], qd0[0], 1.0, t_eval=t)
+    with pytest.raises(ValueError, match="n_samples"):
+        traj.sample(MAX_SAMPLES + 1)
+    assert _time.perf_counter() - t0 < 2.0  # refused before any evaluation
+    with pytest.raises(ValueError, match=r"^t: "):
+        inverse_dynamics(m, traj, t=[0.0, float("nan")])
+
+
+def test_custom_trajectory_with_nan_rates_is_an_error():
+    def fn(t):
+        n = len(t)
+        qd = np.zeros((n, 4))
+        qd[t > 0.5, 2] = np.nan
+        return np.tile([1.9, 0.0, 0.0, 0.0], (n, 1)), qd, np.zeros((n, 4))
+
+    m = make_model(0.83, 0.46)
+    with pytest.raises(ValueError, match=r"trajectory: qd is NaN or inf at t = 0\.6 s \(sample 6\)"):
+        inverse_dynamics(m, Trajectory(fn, 0.0, 1.0), 11)
+    with pytest.raises(ValueError, match="qdd must have shape"):
+        inverse_dynamics(m, Trajectory(lambda t: (fn(t)[0], np.zeros((len(t), 4)), np.zeros(3)), 0.0, 1.0), 11)

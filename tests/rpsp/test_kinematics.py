@@ -202,3 +202,50 @@ def test_compiled_kci_equals_numpy_path():
         q = random_poses(400, h=(1.5, 2.2), ang=0.5)
         ref = jacobians(m, q).kci
         assert np.allclose(_fast.kci_fast(m, q), ref, rtol=1e-9, atol=1e-12)
+
+
+# ---- audit regressions ---------------------------------------------------------------------------------
+#: starts from which the fixed damping 1e-9 left J^T J (||.||_F up to 2.1e9) exactly singular: LinAlgError
+FAR_STARTS = [
+    [2.1179737789356254, 2.1480780538192032, 1.4513697695987107, -0.38523938497166377],
+    [2.9930248394730277, -2.291419599735837, 0.6432389368515614, -1.9015613755063232],
+    [1.3106360164665165, 0.9572992306297023, 0.559539622849482, -2.8207420528032867],  # the audit's
+]
+
+
+@pytest.mark.parametrize("q0", FAR_STARTS)
+def test_forward_kinematics_never_raises_from_far_starts(model, q0):
+    s = inverse_kinematics(model, [1.95, 0.1, -0.05, 0.8]).strokes
+    fk = forward_kinematics(model, s, q0=q0)  # raised LinAlgError("Singular matrix")
+    assert fk.converged[0] == (fk.residual[0] <= 1e-10)
+    if q0 is not FAR_STARTS[-1]:  # the audit's start raised on its machine only; the two others raise here
+        assert not fk.converged[0] and fk.residual[0] > 1e-3
+
+
+def test_forward_kinematics_far_starts_batched_with_a_good_one(model):
+    """One bad start must not take the batch down (np.linalg.solve raises for the whole stack)."""
+    q_true = np.array([1.95, 0.1, -0.05, 0.8])
+    s = inverse_kinematics(model, q_true).strokes
+    starts = np.array(FAR_STARTS + [[1.9, 0.1, 0.0, 0.7]])
+    fk = forward_kinematics(model, np.repeat(s, len(starts), axis=0), q0=starts)
+    assert fk.converged.tolist() == [False, False, False, True]
+    assert np.abs(fk.q[-1] - q_true).max() < 1e-9
+    assert not fk.singular[-1]
+
+
+def test_forward_kinematics_flags_singular_solutions():
+    """alpha = pi/4, untilted: heave and yaw change all four strokes alike, so the strokes of one pose are
+    reached by others too; a 'converged' answer there is flagged singular (KCI below singular_kci)."""
+    from rpsp.kinematics import SINGULAR_KCI
+    m = make_model(0.7, math.pi / 4)
+    s = inverse_kinematics(m, [1.9, 0.0, 0.0, 0.0]).strokes
+    starts = np.array([[1.85, 0.0, 0.0, 0.1], [1.9, 0.0, 0.0, 0.3], [1.92, 0.01, 0.0, -0.2]])
+    fk = forward_kinematics(m, np.repeat(s, 3, axis=0), q0=starts)
+    assert fk.converged.all() and fk.singular.all() and fk.singular_kci == SINGULAR_KCI == 1e-9
+    assert np.all(fk.kci < 1e-15)
+    assert np.ptp(fk.q[:, 0]) > 0.5  # three different heaves, one stroke set
+    # a regular design: nothing flagged
+    m1 = make_model(0.83, 0.46)
+    q = random_poses(20, h=(1.8, 2.0), ang=0.15)
+    fk1 = forward_kinematics(m1, inverse_kinematics(m1, q).strokes, q0=q + 0.03)
+    assert fk1.converged.all() and not fk1.singular.any() and np.all(fk1.kci >= m1.kci_min)

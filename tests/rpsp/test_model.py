@@ -85,3 +85,41 @@ def test_every_parameter_documented_with_unit():
         if name != "preset":
             assert name in PARAMETERS and PARAMETERS[name].unit
     assert set(TABLE_I_DESIGNS) == {"mogeo_1", "mogeo_2", "mopso_1", "mopso_2", "non_optimal"}
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(a=True, alpha=0.5), "a"),
+    (dict(a=0.8, alpha=False), "alpha"),
+    (dict(a="0.8", alpha=0.5), "a"),
+    (dict(a=0.8, alpha="0.5"), "alpha"),
+    (dict(a=0.8, alpha=np.bool_(True)), "alpha"),
+    (dict(a=0.8, alpha=None, params={"m_sc": True}), "m_sc"),
+    (dict(a=0.8, alpha=0.5, params={"m_sc": "14"}), "m_sc"),
+    (dict(a=0.8, alpha=0.5, params={"d_sc": [0.0, True, 1.1]}), "d_sc"),
+    (dict(a=0.8, alpha=0.5, params={"I_sc": ["10", "7", "8"]}), "I_sc"),
+    (dict(a=0.8, alpha=0.5, params={"I_mp": [[1, 0], [0, 1, 0], [0, 0, 1]]}), "I_mp"),
+])
+def test_non_numbers_are_refused_naming_the_field(kwargs, field):
+    """make_model(True, 0.5) used to build a = 1.0, and numeric strings were parsed."""
+    with pytest.raises(ValueError, match=rf"^{field}: must be"):
+        make_model(**kwargs)
+
+
+def test_numpy_scalars_and_ints_are_numbers():
+    m = make_model(np.float64(0.8), np.int64(0), params={"m_sc": 15, "g": np.float32(9.5),
+                                                          "d_sc": np.array([0, 0, 1]), "I_sc": np.eye(3)})
+    assert (m.a, m.alpha, m.m_sc, m.g) == (0.8, 0.0, 15.0, 9.5)
+    assert make_model(1, np.array(0.5)).a == 1.0
+    assert m.with_params(a=np.float32(0.5)).a == 0.5
+    with pytest.raises(ValueError, match="^a: must be a number"):
+        m.with_params(a=True)
+
+
+def test_a_joint_that_cannot_turn_is_refused():
+    """gamma_max = 5e-324 (schemathesis) made the lattice cell 0 and evaluate_design divide by zero."""
+    import pytest
+    from rpsp.model import GAMMA_MAX_MIN, make_model
+
+    with pytest.raises(ValueError, match="gamma_max: must be >= 0.001 rad"):
+        make_model(0.83, 0.46, params={"gamma_max": 5e-324})
+    make_model(0.83, 0.46, params={"gamma_max": GAMMA_MAX_MIN})  # the smallest accepted one builds
