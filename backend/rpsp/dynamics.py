@@ -3,8 +3,8 @@
 Generalised coordinates are the Euler pose q = [h, φx, φy, φz]. Every body's velocity, angular velocity and
 acceleration comes from jets pushed through :mod:`rpsp.geometry` (no hand-written Jacobian), and the
 equations of motion are assembled by Kane's method (d'Alembert + virtual work), which equals the
-Euler-Lagrange equations with Christoffel-symbol Coriolis terms (MODEL.md; tested against finite
-differences of the Lagrangian):
+Euler-Lagrange equations with Christoffel-symbol Coriolis terms (docs/model.md, "Energies, equations of
+motion and actuator forces"; tested against finite differences of the Lagrangian):
 
     Q_k = Σ_bodies m·(a − g)·∂v/∂q̇_k + (I·ω̇ + ω × I·ω)·∂ω/∂q̇_k  =  M(q)·q̈ + c(q, q̇) + g(q)
 
@@ -374,12 +374,12 @@ def inverse_dynamics(model: Model, trajectory: Trajectory, n_samples: int = 1001
                      t: np.ndarray | None = None) -> InverseDynamicsResult:
     """Actuator forces, stroke rates and input powers along a trajectory (paper's eqs. 99-101, corrected).
 
-    Forces by virtual work F = J_s^{-T}·Q (MODEL.md). Singular instants (sign changes of det J_fwd) are
-    located and reported, stretches where det J_fwd is zero throughout as ``singular_intervals``; samples
-    with KCI < 1e-3 are flagged ``near_singular`` and left out of ``force_max_abs`` (NaN, with
-    ``force_max_abs_reason``, when every sample is). Constraint violations along the path are reported as
-    time intervals. ``t`` (or ``n_samples``) holds at most MAX_SAMPLES times; a trajectory whose q, q̇ or q̈
-    is not finite is a ``ValueError``.
+    Forces by virtual work F = J_s^{-T}·Q (docs/model.md, errata of eqs. 68, 81, 99, 102). Singular
+    instants (sign changes of det J_fwd) are located and reported, stretches where det J_fwd is zero
+    throughout as ``singular_intervals``; samples with KCI < 1e-3 are flagged ``near_singular`` and left out
+    of ``force_max_abs`` (NaN, with ``force_max_abs_reason``, when every sample is). Constraint violations
+    along the path are reported as time intervals. ``t`` (or ``n_samples``) holds at most MAX_SAMPLES times;
+    a trajectory whose q, q̇ or q̈ is not finite is a ``ValueError``.
     """
     if t is None:
         if not (2 <= int(n_samples) <= MAX_SAMPLES):
@@ -454,8 +454,9 @@ def forward_dynamics(model: Model, forces_fn: Callable[[float], np.ndarray], q0,
     """Integrate M(q)·q̈ = J_sᵀ·F(t) − c(q, q̇) − g(q) from (q0, q̇0) with scipy's ``solve_ivp``.
 
     ``forces_fn(t) -> (4,)`` gives the actuator forces (N). With ``reference`` the result carries the
-    deviation from it. The open-loop machine is unstable (the cabin is an inverted pendulum, MODEL.md), so
-    a replay of inverse-dynamics forces tracks its reference only for a second or two.
+    deviation from it. The open-loop machine is unstable (the cabin's mass centre sits 1.1 m above the
+    platform centre, an inverted pendulum; docs/model.md, "Forward dynamics"), so a replay of
+    inverse-dynamics forces tracks its reference only for a second or two.
 
     Forces that are not finite (at ``t_start`` or during the integration) end the run at once with
     ``success = False`` and the ``reason``; the samples returned stop at the last accepted step. The
@@ -624,8 +625,9 @@ def leg_power_tensor(model: Model, q, convention: str = "twist", backend: str = 
     """Symmetric S (N, 4, 4, 4) with P_trans(ν) = Σ S_ijk ν_i ν_j ν_k = dT_L/dt at constant velocity.
 
     T_L is the kinetic energy of the 12 leg bodies (cylinders, pistons, blocks; eq. 84). With
-    ``convention="twist"`` ν = [ḣ, ω] is held constant (MODEL.md, the default); with ``"euler"`` the Euler
-    rates q̇ are held constant (the paper's literal reading, not invariant under the design symmetry).
+    ``convention="twist"`` ν = [ḣ, ω] is held constant (the default; docs/model.md, "The objectives");
+    with ``"euler"`` the Euler rates q̇ are held constant (the paper's literal reading, not invariant under
+    the design symmetry).
     ``backend="auto"`` uses the compiled kernel of :mod:`rpsp._fast` for the twist convention (tested equal
     to this numpy path, ``backend="numpy"``, to 1e-10).
     """

@@ -3,9 +3,9 @@
 Every function takes jets (:mod:`rpsp._jet`) so the same lines give positions, velocities, accelerations
 and Jacobians. Shapes: N poses, legs on axis -2, xyz on axis -1.
 
-Conventions (MODEL.md): A_i = a·e_i; C = h·k; R = Rz(φz)·Ry(φy)·Rx(φx); r_i = R·r_mp,i; the slider offset
-b_i = a / (r_i·e_i) puts B_i = C + b_i·r_i in the R joint's plane ((B_i − A_i)·e_i = 0); s_i = |B_i − A_i|,
-f_i = (B_i − A_i)/s_i.
+Conventions (docs/model.md, "Frames and geometry"): A_i = a·e_i; C = h·k; R = Rz(φz)·Ry(φy)·Rx(φx);
+r_i = R·r_mp,i; the slider offset b_i = a / (r_i·e_i) puts B_i = C + b_i·r_i in the R joint's plane
+((B_i − A_i)·e_i = 0); s_i = |B_i − A_i|, f_i = (B_i − A_i)/s_i.
 """
 
 from __future__ import annotations

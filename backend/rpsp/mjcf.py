@@ -1,7 +1,7 @@
 """Export a 4RPSP+PS design to MuJoCo (MJCF) as a closed chain, for an independent check of the dynamics.
 
 The machine is written as a kinematic tree plus four ``connect`` equality constraints (the spherical joints
-at B_i), following MODEL.md and ECOSYSTEM.md ("MuJoCo")::
+at B_i), following docs/model.md ("Bodies") and docs/mujoco.md::
 
     worldbody
       ps          slide z          (the passive PS leg: uniform bar, translation only)

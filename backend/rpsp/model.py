@@ -4,9 +4,9 @@ A :class:`Model` is immutable; algorithms never change it (the Pinocchio model/d
 the arrays the functions return). Build one with :func:`make_model`.
 
 Units: metres, radians, kilograms, seconds; inertias in kg·m² about each body's own mass centre, expressed
-in the body's local frame (MODEL.md).  The numbers are the paper's Appendix A and eqs. 96; preset
-``default`` relaxes the KCI threshold of eq. 96g from 0.3 to 0.05 because with 0.3 every design of Table I
-has an empty workspace (MODEL.md, "Workspace and power index").
+in the body's local frame (docs/model.md, "Bodies").  The numbers are the paper's Appendix A and eqs. 96;
+preset ``default`` relaxes the KCI threshold of eq. 96g from 0.3 to 0.05 because with 0.3 every design of
+Table I has an empty workspace (docs/model.md, "Presets" and "What the paper's numerical example becomes").
 """
 
 from __future__ import annotations
@@ -263,10 +263,11 @@ def _check_scalar(name: str, value: Any) -> float:
     if not math.isfinite(v):
         raise ValueError(f"{name}: must be finite, got {v}")
     info = PARAMETERS[name]
+    unit = "" if info.unit == "1" else f" {info.unit}"  # a dimensionless quantity prints no unit
     if info.positive and v <= 0:
-        raise ValueError(f"{name}: must be > 0 {info.unit}, got {v}")
+        raise ValueError(f"{name}: must be > 0{unit}, got {v}")
     if info.nonnegative and v < 0:
-        raise ValueError(f"{name}: must be >= 0 {info.unit}, got {v}")
+        raise ValueError(f"{name}: must be >= 0{unit}, got {v}")
     return v
 
 

@@ -1,4 +1,5 @@
-"""A small synchronous HTTP client of the rpsp REST API (shared/API.md).
+"""A small synchronous HTTP client of the rpsp REST API (contract: openapi/openapi.json;
+service: docs/service.md).
 
 Every call has a timeout; every failure (connection refused, timeout, non-2xx answer, a body that is not
 JSON) raises :class:`ApiError` with a message an engineer can read in the explorer's panel: the method, the

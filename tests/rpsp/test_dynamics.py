@@ -59,7 +59,7 @@ def test_body_accelerations_match_finite_differences(model):
 
 
 def test_angular_velocities(model):
-    """Platform ω from Ṙ·Rᵀ; leg ω_i along e_i and equal to eq. 22 (which MODEL.md confirms)."""
+    """Platform ω from Ṙ·Rᵀ; leg ω_i along e_i and equal to eq. 22 (which docs/model.md's errata confirm)."""
     q, qd = poses(20), RNG.normal(size=(20, 4))
     h, R = pose_jets_euler(q, qd[None], None, order=1)
     bodies, _, geo = body_states(model, h, R)
@@ -172,7 +172,7 @@ def test_forward_dynamics_retraces_first_second(model):
 
 
 def test_singular_instants_of_the_second_designs():
-    """MODEL.md: (0.96, 0.69) crosses a type-II singularity at t ≈ 0.5594 s, (0.99, 0.70) at ≈ 0.734 s."""
+    """docs/model.md: (0.96, 0.69) crosses a type-II singularity at t ≈ 0.5594 s, (0.99, 0.70) at ≈ 0.734 s."""
     traj = paper_trajectory()
     r2 = inverse_dynamics(make_model(0.96, 0.69), traj, 2001)
     assert len(r2.singular_times) == 1 and abs(r2.singular_times[0] - 0.5594) < 1e-4
@@ -191,7 +191,7 @@ def test_singular_instants_of_the_second_designs():
 
 
 def test_paper_trajectory_violates_the_paper_limits(model):
-    """MODEL.md: eq. 98 leaves the paper's own limits (strokes ~0.34 m, b_i > 1.1 m, joint angles > 40°)."""
+    """docs/model.md: eq. 98 leaves the paper's own limits (strokes ~0.34 m, b_i > 1.1 m, joint angles > 40°)."""
     r = inverse_dynamics(model, paper_trajectory(), 801)
     assert {"stroke_min", "slider_max", "joint_angle"} <= set(r.violations)
     assert abs(np.nanmin(r.strokes) - 0.34) < 0.01

@@ -102,7 +102,7 @@ def test_eq_20_slider_rate(model):
 
 
 def test_symmetry_quarter_turn():
-    """(a, α) and (a, π/2 − α) are the same machine turned 90° about z (MODEL.md)."""
+    """(a, α) and (a, π/2 − α) are the same machine turned 90° about z (docs/model.md, "Frames and geometry")."""
     a, al = 0.9, 0.35
     m1, m2 = make_model(a, al), make_model(a, math.pi / 2 - al)
     q = random_poses(100)

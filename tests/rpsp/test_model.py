@@ -61,6 +61,20 @@ def test_bad_parameters_name_the_field(kwargs, field):
         make_model(**kwargs)
 
 
+def test_range_messages_print_a_unit_only_for_dimensional_quantities():
+    """kci_min is dimensionless (unit "1"): its message read 'kci_min: must be >= 0 1, got -0.1'."""
+    with pytest.raises(ValueError) as e:
+        make_model(0.8, 0.4, params={"kci_min": -0.1})
+    assert str(e.value) == "kci_min: must be >= 0, got -0.1"
+    # the messages of quantities with a unit are unchanged
+    with pytest.raises(ValueError) as e:
+        make_model(0.8, 0.4, params={"m_sc": -1})
+    assert str(e.value) == "m_sc: must be >= 0 kg, got -1.0"
+    with pytest.raises(ValueError) as e:
+        make_model(0.8, 0.4, params={"l_pl": 0})
+    assert str(e.value) == "l_pl: must be > 0 m, got 0.0"
+
+
 def test_cache_key_stable_and_sensitive():
     a = make_model(0.83, 0.46)
     assert a.cache_key() == make_model(0.83, 0.46).cache_key()

@@ -64,7 +64,7 @@ def test_export_closes_and_matches_bodies(general_model, q0):
     for i in range(4):
         gap = d.xpos[mjm.body(f"pis{i + 1}").id] - d.xpos[mjm.body(f"block{i + 1}").id]
         assert np.abs(gap).max() <= 1e-8
-    # every mass centre and every inertia (about the mass centre, base frame) as MODEL.md defines them,
+    # every mass centre and every inertia (about the mass centre, base frame) as docs/model.md ("Bodies") defines them,
     # written out here from the core's public inverse kinematics
     kin = inverse_kinematics(model, mjcf.reference(model, q0).q0)
     R, C, B, f, r = kin.R[0], kin.C[0], kin.B[0], kin.f[0], kin.r[0]

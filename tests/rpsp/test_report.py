@@ -104,7 +104,7 @@ def test_quick_report_numbers(quick_report):
     assert not any(t1["default"]["rows"][n]["empty"] for n in ("mogeo_1", "mogeo_2", "mopso_1", "mopso_2"))
     nk = t1["default_nokci"]["rows"]
     assert all(nk[n]["eta_V"] is not None for n in ("mogeo_1", "mogeo_2", "mopso_1", "mopso_2"))
-    # the reference design has the largest V_T and Γ_pt of the five (MODEL.md)
+    # the reference design has the largest V_T and Γ_pt of the five (docs/model.md, "Orders of magnitude")
     assert max(nk, key=lambda n: nk[n]["volume"]) == "non_optimal"
     assert max(nk, key=lambda n: nk[n]["gamma_pt"]) == "non_optimal"
     # h = 1 m is outside every workspace

@@ -98,8 +98,9 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
     """Evaluate every design of an n_a × n_alpha grid over ``bounds`` and find the exact Pareto front.
 
     With the twist convention and an α grid symmetric about π/4, only one design of each mirror pair
-    (a, α) ↔ (a, π/2 − α) is computed (MODEL.md: the same machine turned 90° about z). ``processes``:
-    worker processes (None → all cores, 1 → in this process). ``progress(fraction)`` after each design.
+    (a, α) ↔ (a, π/2 − α) is computed (the same machine turned 90° about z; docs/model.md, "Frames and
+    geometry"). ``processes``: worker processes (None → all cores, 1 → in this process).
+    ``progress(fraction)`` after each design.
     """
     for name, v in (("n_a", n_a), ("n_alpha", n_alpha)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:

@@ -1,6 +1,6 @@
 """Golden Eagle Optimizer (Mohammadi-Balani et al. 2021), single objective.
 
-Two variants of the move (ALGORITHMS.md section 5):
+Two variants of the move (docs/optimisers.md, "GEO / MOGEO variants"):
 
 - ``variant="code"`` (default): the authors' MATLAB GEO.m. Attack and cruise are scaled by the attack
   radius ``R = |A|`` (``dX = r1 pa R A/|A| + r2 pc R C/|C|``) with one scalar ``r1, r2 ~ U(0,1)`` per eagle

@@ -5,10 +5,11 @@ Eagles keep no memory; each iteration every eagle picks a prey from the external
 wheel on the crowding score (with replacement) and moves as in GEO (``variant`` "code" or "paper", see
 :mod:`rpsp.optimize.geo`). The archive update follows UpdateArchive.m, newcomer by newcomer:
 
-- "dominates" means strictly better in every objective (ALGORITHMS.md section 5.8): a newcomer strictly
-  better than some members replaces all of them; one that is strictly better than every member in some
-  objective and not in all objectives is admitted (appended, or when the archive is full it overwrites a
-  member drawn with weight ``1 - CS``; extreme points are not protected, 5.9); anything else is discarded.
+- "dominates" means strictly better in every objective (docs/optimisers.md, "GEO / MOGEO variants"): a
+  newcomer strictly better than some members replaces all of them; one that is strictly better than every
+  member in some objective and not in all objectives is admitted (appended, or when the archive is full it
+  overwrites a member drawn with weight ``1 - CS``; extreme points are not protected); anything else is
+  discarded.
 - the initial archive is the strictly non-dominated part of the first population, down-sampled without
   replacement with weight CS when larger than the archive size;
 - an archive of fewer than 3 members is padded with copies of random members.

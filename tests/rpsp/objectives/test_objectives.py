@@ -197,8 +197,8 @@ def test_geometrically_empty_design_reports_constraint_and_grows():
 
 
 def test_kci_filter_levels():
-    """MODEL.md: at kci_min 0.05 the four optimal designs keep a workspace; at 0.1 (0.96, 0.69), (0.99, 0.70)
-    are empty."""
+    """docs/model.md ("What the paper's numerical example becomes"): at kci_min 0.05 the four optimal
+    designs keep a workspace; at 0.1 (0.96, 0.69), (0.99, 0.70) are empty."""
     for name in ("mogeo_1", "mogeo_2", "mopso_1", "mopso_2"):
         a, al = TABLE_I_DESIGNS[name]
         assert not evaluate_design(make_model(a, al), COARSE).empty
