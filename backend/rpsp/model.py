@@ -21,9 +21,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-#: Smallest spherical-joint range accepted (rad): the workspace lattice's cell is 2·gamma_max/n_phi, and a
-#: gamma_max of 5e-324 (found by schemathesis) made it 0 and the evaluation divide by zero.
-GAMMA_MAX_MIN = 1e-3
+#: Smallest spherical-joint range accepted (rad, 2.9°). The workspace lattice's angle cell is
+#: 2·gamma_max/n_phi while the φz range it must cover is ±(π/2 + gamma_max), so the cells to probe grow as
+#: 1/gamma_max: gamma_max = 5e-324 (found by schemathesis) divided by zero, and 1e-3 rad at `coarse` made a
+#: 77-million-cell probe that held 9 GB for minutes. At 0.05 rad `coarse` probes 1.6 million cells.
+GAMMA_MAX_MIN = 0.05
 
 #: Bumped whenever a formula changes a number; part of every cache key.
 MODEL_VERSION = "1"

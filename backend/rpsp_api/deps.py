@@ -47,6 +47,31 @@ def limit_error(loc: tuple, limit: str, value: Any, maximum: Any, what: str) -> 
         "input": value, "ctx": {"limit": limit, "max": maximum}}])
 
 
+def default_within(req, name: str, maximum: int | float) -> None:
+    """A field the client left out takes its default, capped at the server's limit (the document states
+    the capped default: ``rpsp_api.main._limits_into_document``); a value the client gave is checked."""
+    if name not in req.model_fields_set and getattr(req, name) > maximum:
+        setattr(req, name, type(getattr(req, name))(maximum))
+
+
+def fitting_resolutions(settings: Settings) -> list[str]:
+    """The named resolutions within max_n_h / max_n_phi, coarsest first."""
+    from rpsp.objectives import RESOLUTIONS
+
+    fit = [(r.n_h * r.n_phi, n) for n, r in RESOLUTIONS.items()
+           if r.n_h <= settings.max_n_h and r.n_phi <= settings.max_n_phi]
+    return [n for _, n in sorted(fit)]
+
+
+def default_resolution(req, settings: Settings) -> None:
+    """A left-out resolution is the default ('standard'), or the finest named one under the server's grid
+    limits when 'standard' does not fit (the document states the same default)."""
+    fit = fitting_resolutions(settings)
+    if "resolution" not in req.model_fields_set and isinstance(req.resolution, str) and fit \
+            and req.resolution not in fit:
+        req.resolution = fit[-1]
+
+
 def check_max(loc: tuple, limit: str, value: int | float, maximum: int | float, what: str) -> None:
     if value > maximum:
         raise limit_error(loc, limit, value, maximum, what)

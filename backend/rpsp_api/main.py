@@ -32,6 +32,70 @@ def _operation_id(route: APIRoute) -> str:
     return f"{route.tags[0]}-{route.name}" if route.tags else route.name
 
 
+def _limits_into_document(doc: dict, settings: Settings) -> dict:
+    """State the server's configurable request limits (``Settings.max_*``) in the OpenAPI document, where a
+    JSON Schema can state them: grid sizes, list lengths, sample counts, t_end, population and iterations,
+    and which named resolutions fit under max_n_h/max_n_phi. What a schema cannot state (products such as
+    population × (iterations + 1) ≤ max_evaluations, strictly increasing times) is in the descriptions."""
+    from rpsp.objectives import RESOLUTIONS
+
+    schemas = doc["components"]["schemas"]
+
+    def prop(model: str, name: str) -> dict:
+        p = schemas[model]["properties"][name]
+        for alt in p.get("anyOf", []):  # an optional field: the non-null branch
+            if alt.get("type") not in (None, "null"):
+                return alt
+        return p
+
+    def cap(model: str, name: str, key: str, value) -> None:
+        if model in schemas:
+            p = prop(model, name)
+            p[key] = min(p.get(key, value), value)
+            outer = schemas[model]["properties"][name]
+            if key == "maximum" and isinstance(outer.get("default"), (int, float)) and outer["default"] > value:
+                outer["default"] = value  # the server caps a left-out field's default the same way (deps)
+
+    cap("ResolutionGrid", "n_h", "maximum", settings.max_n_h)
+    cap("ResolutionGrid", "n_phi", "maximum", settings.max_n_phi)
+    cap("WorkspaceSliceRequest", "n_phi", "maximum", settings.max_n_phi)
+    cap("InverseKinematicsRequest", "poses", "maxItems", settings.max_poses)
+    for m in ("InverseDynamicsRequest", "ForwardDynamicsRequest"):
+        cap(m, "n_samples", "maximum", settings.max_trajectory_samples)
+    cap("SampledTrajectory", "t", "maxItems", settings.max_trajectory_samples)
+    cap("SampledTrajectory", "q", "maxItems", settings.max_trajectory_samples)
+    cap("ForwardDynamicsRequest", "t_end", "maximum", settings.max_t_end)
+    # population >= 4 and iterations >= 1, so population x (iterations + 1) <= max_evaluations bounds each
+    cap("OptimizeJob", "population", "maximum", min(settings.max_population, settings.max_evaluations // 2))
+    cap("OptimizeJob", "iterations", "maximum", min(settings.max_iterations, settings.max_evaluations // 4 - 1))
+    cap("SweepJob", "n_a", "maximum", settings.max_sweep_designs)
+    cap("SweepJob", "n_alpha", "maximum", settings.max_sweep_designs)
+    cap("EvaluateBatchJob", "designs", "maxItems", settings.max_batch_designs)
+
+    from .deps import fitting_resolutions
+
+    allowed = fitting_resolutions(settings)
+
+    def walk(x):
+        if isinstance(x, dict):
+            if sorted(x.get("enum") or []) == sorted(RESOLUTIONS):
+                if allowed:
+                    x["enum"] = [n for n in RESOLUTIONS if n in allowed]
+                else:  # no named grid fits: only explicit {n_h, n_phi}
+                    x.clear()
+                    x["not"] = {}
+            d = x.get("default")
+            if isinstance(d, str) and d in RESOLUTIONS and allowed and d not in allowed:
+                x["default"] = allowed[-1]  # as rpsp_api.deps.default_resolution does
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+    walk(doc)
+    return doc
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     services = build_services(settings)
@@ -60,6 +124,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.services = services
     app.state.settings = settings
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            from fastapi.openapi.utils import get_openapi
+
+            doc = get_openapi(title=app.title, version=app.version, description=app.description,
+                              routes=app.routes)
+            app.openapi_schema = _limits_into_document(doc, settings)
+        return app.openapi_schema
+
+    app.openapi = openapi
     errors.install(app)
 
     app.include_router(health.router, responses={503: COMMON_RESPONSES[503]})

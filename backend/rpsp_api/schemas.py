@@ -9,8 +9,10 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
-from rpsp.model import PARAMETERS, PRESETS
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, Strict as StrictType, create_model, field_serializer,
+                      model_serializer, model_validator)
+from rpsp.kinematics import CONSTRAINT_NAMES
+from rpsp.model import GAMMA_MAX_MIN, PARAMETERS, PRESETS
 
 A_MIN = float(PRESETS["default"]["a_min"])
 A_MAX = float(PRESETS["default"]["a_max"])
@@ -20,19 +22,80 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 #: a parameter value: a scalar, 3 numbers (d_sc, principal moments) or a 3x3 inertia matrix
 ParamNumber = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
 Vec3 = Annotated[list[ParamNumber], Field(min_length=3, max_length=3)]
-ParamValue = Union[ParamNumber, Vec3, Annotated[list[Vec3], Field(min_length=3, max_length=3)]]
 ParamName = Literal[tuple(n for n in PARAMETERS if n not in ("a", "alpha"))]  # type: ignore[valid-type]
 
-PoseValue = Annotated[float, Field(allow_inf_nan=False, ge=-10.0, le=10.0, description="m (h) or rad (angles)")]
-Pose = Annotated[list[PoseValue], Field(min_length=4, max_length=4,
-                                         description="[h (m), phi_x, phi_y, phi_z (rad)], R = Rz·Ry·Rx",
-                                         examples=[[1.9, 0.05, -0.02, 0.1]])]
+def _integral(v):
+    """A JSON number with no fractional part is an integer (JSON Schema's ``integer``): 40.0 -> 40; bools and
+    strings are left for the strict check to refuse."""
+    return int(v) if isinstance(v, float) and v.is_integer() and abs(v) < 2**53 else v
+
+
+#: a request's integer: strict (no "40", no true), but 40.0 is 40, as JSON Schema has it
+Int = Annotated[int, BeforeValidator(_integral)]
+
+H = Annotated[float, StrictType(), Field(allow_inf_nan=False, ge=0.01, le=10.0, description="heave h (m), >= 1 cm")]
+Angle = Annotated[float, StrictType(), Field(allow_inf_nan=False, ge=-10.0, le=10.0, description="angle (rad)")]
+#: phi_y in (-π/2, π/2): eq. 4's Euler angles are singular at |phi_y| = π/2 (the core refuses it)
+AngleY = Annotated[float, StrictType(), Field(allow_inf_nan=False, gt=-HALF_PI, lt=HALF_PI,
+                                               description="phi_y (rad), |phi_y| < π/2")]
+#: a JSON array of 4 numbers (lax only in taking an array for the tuple; each number is strict)
+Pose = Annotated[tuple[H, Angle, AngleY, Angle], Field(strict=False, description="[h (m), phi_x, phi_y, phi_z (rad)], "
+                                                      "R = Rz·Ry·Rx", examples=[[1.9, 0.05, -0.02, 0.1]])]
+
+
+def _param_type(name: str):
+    """The JSON type of one model parameter, with every bound of it alone that the core checks (pairs such
+    as s_min < s_max, a positive-definite inertia and the rigid-body triangle inequality are checked by the
+    core: a 422 naming the parameter)."""
+    info = PARAMETERS[name]
+    if info.kind == "vector3":
+        return Vec3
+    lo = {"gt": 0.0} if info.positive else {"ge": 0.0} if info.nonnegative else {"ge": -1e6}
+    if info.kind == "inertia":
+        moment = Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=1e6)]
+        row = Annotated[list[ParamNumber], Field(min_length=3, max_length=3)]
+        return Union[Annotated[list[moment], Field(min_length=3, max_length=3,
+                                                    description="principal moments (kg·m²)")],
+                     Annotated[list[row], Field(min_length=3, max_length=3,
+                                                description="symmetric positive-definite 3×3 matrix (kg·m²)")]]
+    hi = {"le": math.pi / 2} if name == "gamma_max" else {"lt": 1.0} if name == "kci_min" else {"le": 1e6}
+    if name == "gamma_max":
+        lo = {"ge": GAMMA_MAX_MIN}
+    return Annotated[float, Field(allow_inf_nan=False, **lo, **hi)]
+
+
+#: overrides of the model parameters by name, each with its unit and shape (GET /api/v1/designs/parameters)
+Params = create_model(
+    "Params", __config__=ConfigDict(extra="forbid", strict=True, json_schema_extra={"description": (
+        "Overrides of model parameters by name (SI units), each bounded on its own here; the core also checks "
+        "the pairs: s_min < s_max, b_min < b_max, a_min < a_max with a in [a_min, a_max], l_cyl and l_pis "
+        "<= s_max, and every inertia symmetric positive definite with principal moments meeting the "
+        "triangle inequality (a 422 naming the parameter).")}),
+    **{n: (_param_type(n) | None, Field(None, description=f"{PARAMETERS[n].description} ({PARAMETERS[n].unit})"))
+       for n in PARAMETERS if n not in ("a", "alpha")})
+
+
+def _params_dict(p) -> dict | None:
+    """The overrides a client gave, as the core takes them (names left out are the preset's)."""
+    return None if p is None else p.model_dump(exclude_none=True)
 
 
 class Strict(BaseModel):
-    """Unknown fields are errors; no lax coercion (``false`` or ``"1"`` is not a number)."""
+    """Requests: unknown fields are errors; no lax coercion (``false`` or ``"1"`` is not a number)."""
 
     model_config = ConfigDict(extra="forbid", strict=True)
+
+
+class Response(BaseModel):
+    """Responses: every field is declared (``additionalProperties: false`` in the document), so a field
+    added to a result without a declaration fails validation and the contract tests."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class GridShape(Response):
+    n_h: int = Field(..., description="Grid points along h.")
+    n_phi: int = Field(..., description="Grid points along each Euler angle.")
 
 
 # ---- designs ----------------------------------------------------------------------------------------
@@ -45,17 +108,21 @@ class Design(Strict):
                          examples=[0.46])
     preset: Literal["default", "paper"] = Field(
         "default", description="Parameter set: 'paper' (Appendix A, eqs. 96, kci_min 0.3) or 'default' (kci_min 0.05).")
-    params: dict[ParamName, ParamValue] | None = Field(
+    params: Params | None = Field(  # type: ignore[valid-type]
         None, description="Overrides of other parameters by name (SI units; see GET /api/v1/designs/parameters).",
         examples=[{"kci_min": 0.1, "m_sc": 14.0}])
+
+    @field_serializer("params")
+    def _ser_params(self, p):
+        return _params_dict(p)
 
     model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={
         "examples": [{"a": 0.83, "alpha": 0.46, "preset": "default", "params": {"kci_min": 0.1}}]})
 
 
 class ResolutionGrid(Strict):
-    n_h: int = Field(..., ge=2, le=1024, description="Grid points along h.", examples=[12])
-    n_phi: int = Field(..., ge=2, le=1024, description="Grid points along each Euler angle.", examples=[12])
+    n_h: Int = Field(..., ge=2, le=1024, description="Grid points along h.", examples=[12])
+    n_phi: Int = Field(..., ge=2, le=1024, description="Grid points along each Euler angle.", examples=[12])
 
 
 Resolution = Union[Literal["coarse", "standard", "fine"], ResolutionGrid]
@@ -68,19 +135,41 @@ class EvaluateRequest(Strict):
     resolution: Resolution = RESOLUTION_FIELD
 
 
-class Evaluation(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    a: float = Field(..., description="m")
-    alpha: float = Field(..., description="rad")
+class Evaluation(Response):
+    a: float = Field(..., description="Base radius a (m).")
+    alpha: float = Field(..., description="Half-angle alpha (rad).")
     volume: float | None = Field(None, description="Workspace volume V_T (m·rad³).")
-    inv_volume: float | None = Field(None, description="1/V_T (objective 1, minimised).")
-    gamma_pt: float | None = Field(None, description="Mean power index Γ_pt over the workspace (objective 2).")
+    inv_volume: float | None = Field(None, description="1/V_T (1/(m·rad³); objective 1, minimised); null when "
+                                                       "the workspace is empty.")
+    gamma_pt: float | None = Field(None, description="Mean power index Γ_pt over the workspace (W; objective "
+                                                     "2, minimised); null when the workspace is empty.")
     n_feasible: int = Field(..., description="Feasible grid points.")
     h_range: list[float | None] | None = Field(None, description="[h_min, h_max] of the workspace (m).")
-    kci_max: float | None = Field(None, description="Largest KCI on the grid.")
-    empty: bool
-    empty_reason: str | None = None
+    kci_max: float | None = Field(None, description="Largest KCI (1) on the grid over the poses meeting every "
+                                                    "other constraint.")
+    empty: bool = Field(..., description="True when no grid point is feasible.")
+    empty_reason: str | None = Field(None, description="Why the workspace is empty (the constraint that "
+                                                       "empties it), when it is.")
+    infeasibility: float = Field(..., description="0 for a non-empty workspace; > 0, growing with the distance "
+                                                  "from feasibility, for an empty one (what optimisers push "
+                                                  "down).")
+    resolution: GridShape = Field(..., description="The grid the numbers were computed on.")
+    convention: str = Field(..., description="Angular-velocity convention of λ_pt ('twist': ‖ω‖ of the "
+                                             "platform's angular velocity).")
+    characteristic_length: float = Field(..., description="D of eq. 62 (m): the length that weighs the "
+                                                          "platform's linear against its angular speed in λ_pt.")
+    volume_mode: str = Field(..., description="'4d' (V_T integrated over h and the angles) or 'literal' "
+                                              "(eq. 92 summed over h slices).")
+    lambda_max: float | None = Field(None, description="Largest λ_pt over the workspace (W).")
+    lambda_min: float | None = Field(None, description="Smallest λ_pt over the workspace (W).")
+    max_residual: float | None = Field(None, description="Largest stationarity residual of the λ_pt "
+                                                         "maximiser (W), a convergence check.")
+    n_evaluated: int = Field(..., description="Poses evaluated (lattice cells and sub-points).")
+    notes: list[str] = Field(..., description="Remarks of the core on this evaluation (e.g. a grown box).")
+    key: str = Field(..., description="Cache key of this evaluation (design, resolution, model version).")
     cached: bool = Field(..., description="True when served from the cache.")
+    compute_wall_s: float | None = Field(None, description="Time the core took to compute it (s), when it "
+                                                           "was computed (also for a cache hit).")
     wall_s: float = Field(..., description="Time this request took (s).")
 
 
@@ -89,14 +178,13 @@ class WorkspaceSliceRequest(Strict):
     h: float = Field(..., gt=0, le=10.0, allow_inf_nan=False,
                      description="Heave h (m) of the slice; every feasible orientation at this h is returned "
                              "(none below the reachable heaves).", examples=[1.95])
-    n_phi: int = Field(24, ge=4, le=96,
+    n_phi: Int = Field(24, ge=4, le=96,
                        description="Angle cells per axis: Δφ = 2·gamma_max/n_phi (rad) for φx, φy over "
                                    "±gamma_max and for φz over the whole feasible φz range (at most max_n_phi).",
                        examples=[16])
 
 
-class WorkspaceSlice(BaseModel):
-    model_config = ConfigDict(extra="allow")
+class WorkspaceSlice(Response):
     h: float = Field(..., description="Heave of the slice (m).")
     points: list[list[float]] = Field(..., description="Feasible orientations [phi_x, phi_y, phi_z] (rad): "
                                                        "cell centres of the workspace lattice.")
@@ -109,19 +197,47 @@ class WorkspaceSlice(BaseModel):
     phi_z_range: list[float] | None = Field(None, description="[first, last] φz cell centre of that box (rad); "
                                                               "null when nothing is feasible.")
     kci_max: float | None = Field(None, description="Largest KCI over the cells meeting every other constraint.")
+    n_evaluated: int = Field(..., description="Lattice cells evaluated, every grown box included.")
+    characteristic_length: float = Field(..., description="D of eq. 62 (m) used for λ_pt.")
+    convention: str = Field(..., description="Angular-velocity convention of λ_pt ('twist').")
+    notes: list[str] = Field(..., description="Remarks of the core on this slice.")
+    key: str = Field(..., description="Cache key of this slice.")
     cached: bool = Field(..., description="True when served from the cache.")
+    compute_wall_s: float | None = Field(None, description="Time the core took to compute it (s).")
     wall_s: float = Field(..., description="Time this request took (s).")
 
 
-class ParameterInfo(BaseModel):
-    unit: str
-    description: str
-    kind: str
+class ParameterInfo(Response):
+    unit: str = Field(..., description="SI unit of the value ('1' for a ratio).")
+    description: str = Field(..., description="What the parameter is.")
+    kind: str = Field(..., description="Shape of the value: 'scalar', 'vector3' or 'inertia' (3 principal "
+                                       "moments or a 3×3 matrix).")
 
 
-class ParametersResponse(BaseModel):
-    parameters: dict[str, ParameterInfo]
-    presets: dict[str, dict[str, Any]]
+def _value_type(name: str):
+    kind = PARAMETERS[name].kind
+    if kind == "vector3":
+        return list[float]
+    if kind == "inertia":
+        return Union[list[float], list[list[float]]]
+    return float
+
+
+#: every model parameter by name: unit, description, shape
+ParameterTable = create_model(
+    "ParameterTable", __base__=Response,
+    **{n: (ParameterInfo, Field(..., description=PARAMETERS[n].description)) for n in PARAMETERS})
+#: one preset's value of every parameter (SI units; inertias as principal moments or a 3×3 matrix)
+PresetValues = create_model(
+    "PresetValues", __base__=Response,
+    **{n: (_value_type(n), Field(..., description=f"{PARAMETERS[n].unit}")) for n in PARAMETERS})
+Presets = create_model("Presets", __base__=Response,
+                       **{name: (PresetValues, Field(..., description=f"The '{name}' preset.")) for name in PRESETS})
+
+
+class ParametersResponse(Response):
+    parameters: ParameterTable = Field(..., description="Every model parameter by name.")  # type: ignore
+    presets: Presets = Field(..., description="The presets' parameter values (SI).")  # type: ignore
 
 
 # ---- kinematics ---------------------------------------------------------------------------------------
@@ -130,21 +246,22 @@ class InverseKinematicsRequest(Strict):
     poses: list[Pose] = Field(..., min_length=1, description="Poses q = [h, phi_x, phi_y, phi_z] (at most max_poses).")
 
 
-class InverseKinematicsResponse(BaseModel):
+class InverseKinematicsResponse(Response):
     strokes: list[list[float | None]] = Field(..., description="Actuator strokes s_i (m), one row per pose.")
     slider_offsets: list[list[float | None]] = Field(..., description="Slider offsets b_i (m); null where undefined.")
     kci: list[float | None] = Field(..., description="Kinematic conditioning index (1).")
-    feasible: list[bool]
+    feasible: list[bool] = Field(..., description="True where the pose meets every constraint (eqs. 96c-g, KCI).")
     violations: list[list[str]] = Field(..., description="Names of the violated constraints per pose.")
 
 
 # ---- dynamics -----------------------------------------------------------------------------------------
 class PaperTrajectory(Strict):
-    kind: Literal["paper"] = Field(..., description="Eq. 98 over 0..2π s.")
+    kind: Literal["paper"] = Field(..., description="Eq. 98 over 0..2π s.", json_schema_extra={"default": "paper"})
 
 
 class SampledTrajectory(Strict):
-    kind: Literal["samples"]
+    kind: Literal["samples"] = Field(..., description="Your own samples; the service differentiates a smooth (C²) "
+                                                      "interpolant of them.", json_schema_extra={"default": "samples"})
     t: list[Finite] = Field(..., min_length=4, description="Strictly increasing sample times (s).")
     q: list[Pose] = Field(..., min_length=4, description="Poses at the sample times.")
 
@@ -163,19 +280,42 @@ Trajectory = Annotated[Union[PaperTrajectory, SampledTrajectory], Field(discrimi
 class InverseDynamicsRequest(Strict):
     design: Design
     trajectory: Trajectory
-    n_samples: int = Field(201, ge=4, description="Output samples (at most max_trajectory_samples).")
+    n_samples: Int = Field(201, ge=4, description="Output samples (at most max_trajectory_samples).")
 
 
-class InverseDynamicsResponse(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    t: list[float | None] = Field(..., description="s")
-    q: list[list[float | None]]
-    stroke_rates: list[list[float | None]] = Field(..., description="m/s")
-    forces: list[list[float | None]] = Field(..., description="Actuator forces (N); null where singular.")
-    powers: list[list[float | None]] = Field(..., description="W")
-    power_total: list[float | None] = Field(..., description="W")
-    power_max: float | None
-    power_min: float | None
+Intervals = list[list[float | None]]
+
+
+class _Sparse(Response):
+    """A map with declared keys: the keys whose value is null are left out of the answer."""
+
+    @model_serializer(mode="wrap")
+    def _drop_nulls(self, handler):
+        return {k: v for k, v in handler(self).items() if v is not None}
+
+
+#: constraint name -> the [t_from, t_to] intervals (s) where it is violated; names with no violation are absent
+Violations = create_model(
+    "Violations", __base__=_Sparse,
+    **{n: (Intervals | None, Field(None, description=f"Intervals [[t_from, t_to], ...] (s) where {n} is "
+                                                     "violated."))
+       for n in CONSTRAINT_NAMES})
+
+
+class InverseDynamicsResponse(Response):
+    t: list[float | None] = Field(..., description="Sample times (s).")
+    q: list[list[float | None]] = Field(..., description="Poses [h (m), phi_x, phi_y, phi_z (rad)] at t.")
+    strokes: list[list[float | None]] = Field(..., description="Actuator strokes s_i (m) at t.")
+    stroke_rates: list[list[float | None]] = Field(..., description="Stroke rates ṡ_i (m/s) at t.")
+    forces: list[list[float | None]] = Field(..., description="Actuator forces F_i (N); null where singular.")
+    powers: list[list[float | None]] = Field(..., description="Leg input powers F_i·ṡ_i (W).")
+    power_total: list[float | None] = Field(..., description="Total input power Σ F_i·ṡ_i (W).")
+    power_max: float | None = Field(..., description="Largest total input power over the samples (W).")
+    power_min: float | None = Field(..., description="Smallest total input power over the samples (W; "
+                                                     "negative = regenerating).")
+    kci: list[float | None] = Field(..., description="Kinematic conditioning index (1) at t.")
+    near_singular: list[bool] = Field(..., description="True at the samples with KCI < 1e-3 (forces there "
+                                                       "are dominated by the singularity).")
     singular_times: list[float | None] = Field(..., description="Instants of a type-II singularity (s).")
     singular_intervals: list[list[float | None]] = Field(
         default_factory=list, description="Time intervals [[t_from, t_to], ...] (s) over which the trajectory "
@@ -184,24 +324,26 @@ class InverseDynamicsResponse(BaseModel):
         None, description="Largest |actuator force| (N) over the samples that are not near-singular "
                           "(KCI >= 1e-3); null when every sample is (see force_max_abs_reason).")
     force_max_abs_reason: str | None = Field(None, description="Why force_max_abs is null.")
-    violations: dict[str, list[list[float | None]]] = Field(
+    violations: Violations = Field(  # type: ignore[valid-type]
         ..., description="Constraint name -> time intervals [[t_from, t_to], ...] (s) where it is violated.")
 
 
 class ForwardDynamicsRequest(Strict):
     design: Design
     trajectory: Trajectory
-    t_end: float = Field(1.0, gt=0, allow_inf_nan=False,
-                         description="Simulated span (s) from the trajectory's start, at most max_t_end.")
-    n_samples: int = Field(200, ge=4, description="Output samples (at most max_trajectory_samples).")
+    t_end: float = Field(1.0, ge=1e-3, allow_inf_nan=False,
+                         description="Simulated span (s) from the trajectory's start, at least 1 ms, at most "
+                                     "max_t_end.")
+    n_samples: Int = Field(200, ge=4, description="Output samples (at most max_trajectory_samples).")
 
 
-class ForwardDynamicsResponse(BaseModel):
-    model_config = ConfigDict(extra="allow")
+class ForwardDynamicsResponse(Response):
     t: list[float | None] = Field(..., description="Sample times (s); they stop at the last accepted step "
                                                    "when success is false.")
     q: list[list[float | None]] = Field(..., description="Simulated poses [h (m), phi_x, phi_y, phi_z (rad)].")
     q_reference: list[list[float | None]] = Field(..., description="The trajectory's poses at t (m, rad).")
+    deviation: list[float | None] = Field(..., description="max over coordinates of |q - q_reference| at each "
+                                                           "sample (m or rad).")
     max_deviation: float | None = Field(..., description="max |q - q_reference| over samples and coordinates "
                                                          "(m or rad).")
     success: bool = Field(..., description="False when the integration did not reach t_end (see reason).")
@@ -252,27 +394,31 @@ class _JobCommon(Strict):
     resolution: Resolution = RESOLUTION_FIELD
     hv_ref: Annotated[list[PositiveFinite], Field(min_length=2, max_length=2)] | None = HV_REF_FIELD
     preset: Literal["default", "paper"] = "default"
-    params: dict[ParamName, ParamValue] | None = None
+    params: Params | None = None  # type: ignore[valid-type]
     bounds: Bounds | None = None
+
+    @field_serializer("params")
+    def _ser_params(self, p):
+        return _params_dict(p)
 
 
 class OptimizeJob(_JobCommon):
-    kind: Literal["optimize"]
+    kind: Literal["optimize"] = Field(..., json_schema_extra={"default": "optimize"})
     algorithm: Literal["mogeo", "mopso", "nsga2"] = "mogeo"
-    population: int = Field(20, ge=4, description="Population size (at most max_population).")
-    iterations: int = Field(20, ge=1, description="Iterations (at most max_iterations; population x "
+    population: Int = Field(20, ge=4, description="Population size (at most max_population).")
+    iterations: Int = Field(20, ge=1, description="Iterations (at most max_iterations; population x "
                                                   "iterations at most max_evaluations).")
-    seed: int = Field(0, ge=0, le=2**32 - 1)
+    seed: Int = Field(0, ge=0, le=2**32 - 1)
 
 
 class SweepJob(_JobCommon):
-    kind: Literal["sweep"]
-    n_a: int = Field(..., ge=1, description="Grid values of a (n_a x n_alpha at most max_sweep_designs).")
-    n_alpha: int = Field(..., ge=1, description="Grid values of alpha.")
+    kind: Literal["sweep"] = Field(..., json_schema_extra={"default": "sweep"})
+    n_a: Int = Field(..., ge=1, description="Grid values of a (n_a x n_alpha at most max_sweep_designs).")
+    n_alpha: Int = Field(..., ge=1, description="Grid values of alpha.")
 
 
 class EvaluateBatchJob(Strict):
-    kind: Literal["evaluate_batch"]
+    kind: Literal["evaluate_batch"] = Field(..., json_schema_extra={"default": "evaluate_batch"})
     designs: list[Design] = Field(..., min_length=1, description="At most max_batch_designs designs.")
     resolution: Resolution = RESOLUTION_FIELD
     hv_ref: Annotated[list[PositiveFinite], Field(min_length=2, max_length=2)] | None = HV_REF_FIELD
@@ -281,25 +427,26 @@ class EvaluateBatchJob(Strict):
 JobRequest = Annotated[Union[OptimizeJob, SweepJob, EvaluateBatchJob], Field(discriminator="kind")]
 
 
-class JobCreated(BaseModel):
-    id: str
-    status_url: str
-    result_url: str
+class JobCreated(Response):
+    id: str = Field(..., description="The job's id.")
+    status_url: str = Field(..., description="Path of the job's status (GET).")
+    result_url: str = Field(..., description="Path of the job's result (GET; 409 until it has succeeded).")
 
 
-class JobStatus(BaseModel):
-    id: str
-    kind: Literal["optimize", "sweep", "evaluate_batch"]
-    status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
-    progress: float = Field(..., ge=0, le=1)
-    message: str
-    created_at: str
-    started_at: str | None
-    finished_at: str | None
-    cancel_requested: bool = False
+class JobStatus(Response):
+    id: str = Field(..., description="The job's id.")
+    kind: Literal["optimize", "sweep", "evaluate_batch"] = Field(..., description="The job's kind.")
+    status: Literal["queued", "running", "succeeded", "failed", "cancelled"] = Field(
+        ..., description="queued -> running -> succeeded | failed | cancelled (terminal states are final).")
+    progress: float = Field(..., ge=0, le=1, description="Fraction done (iterations or chunks); never decreases.")
+    message: str = Field(..., description="What the job is doing, or why it failed.")
+    created_at: str = Field(..., description="ISO 8601, UTC.")
+    started_at: str | None = Field(..., description="ISO 8601, UTC; null while queued.")
+    finished_at: str | None = Field(..., description="ISO 8601, UTC; null until terminal.")
+    cancel_requested: bool = Field(False, description="True once DELETE asked for cancellation.")
 
 
-class JobSummary(BaseModel):
+class JobSummary(Response):
     id: str
     kind: Literal["optimize", "sweep", "evaluate_batch"]
     status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -310,34 +457,78 @@ class JobSummary(BaseModel):
     algorithm: str | None = Field(None, description="The optimiser of an optimize job.")
 
 
-class JobList(BaseModel):
+class JobList(Response):
     jobs: list[JobSummary] = Field(..., description="Newest first.")
 
 
-class ParetoPoint(BaseModel):
-    a: float
-    alpha: float
-    inv_volume: float
-    gamma_pt: float
+class ParetoPoint(Response):
+    a: float = Field(..., description="Base radius a (m).")
+    alpha: float = Field(..., description="Half-angle alpha (rad).")
+    inv_volume: float = Field(..., description="1/V_T (1/(m·rad³)).")
+    gamma_pt: float = Field(..., description="Γ_pt (W).")
 
 
-class JobResult(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    kind: str
-    pareto: list[ParetoPoint]
-    hypervolume: float | None
-    evaluations: int
-    wall_s: float
-    grid: list[dict[str, Any]] | None = None
+class DesignRow(Response):
+    """One design of a sweep grid or an evaluate_batch: its objectives, or why it has none."""
+
+    a: float = Field(..., description="Base radius a (m).")
+    alpha: float = Field(..., description="Half-angle alpha (rad).")
+    inv_volume: float | None = Field(None, description="1/V_T (1/(m·rad³)); null when empty or failed.")
+    gamma_pt: float | None = Field(None, description="Γ_pt (W); null when empty or failed.")
+    volume: float | None = Field(None, description="V_T (m·rad³).")
+    n_feasible: int | None = Field(None, description="Feasible grid points.")
+    kci_max: float | None = Field(None, description="Largest KCI (1).")
+    empty: bool | None = Field(None, description="True when the workspace is empty; null when the evaluation "
+                                                 "failed.")
+    empty_reason: str | None = Field(None, description="Why the workspace is empty.")
+    infeasibility: float | None = Field(None, description="0 when non-empty; > 0 for an empty workspace.")
+    cached: bool = Field(..., description="True when the evaluation came from the cache.")
+    failed: bool = Field(False, description="True when this design could not be evaluated (see error); the "
+                                            "job goes on without it.")
+    error: str | None = Field(None, description="Why the evaluation failed (an exception, the chunk time "
+                                                "limit, a chunk that kept killing its worker).")
+
+
+class JobResult(Response):
+    """The result of a finished job. Every kind: kind, pareto, hypervolume, hv_ref, evaluations, cache_hits,
+    wall_s, resolution. A sweep adds grid, n_a, n_alpha, failed; an evaluate_batch adds results, failed; an
+    optimize adds algorithm, history, iterations, cache_misses, seed, population."""
+
+    kind: Literal["optimize", "sweep", "evaluate_batch"] = Field(..., description="The job's kind.")
+    pareto: list[ParetoPoint] = Field(..., description="Non-dominated designs (both objectives minimised), "
+                                                       "sorted by inv_volume.")
+    hypervolume: float | None = Field(..., description="Hypervolume of the front w.r.t. hv_ref "
+                                                       "(1/(m·rad³)·W).")
+    hv_ref: list[float] | None = Field(None, description="Reference point [1/V_T, Γ_pt] of the hypervolume; "
+                                                         "null when the front is empty.")
+    evaluations: int = Field(..., description="Design evaluations the job made (cache hits included).")
+    cache_hits: int = Field(..., description="Evaluations served from the cache.")
+    wall_s: float = Field(..., description="Time from the job's start to its end (s).")
+    resolution: Resolution = Field(..., description="The workspace grid of the evaluations.")
+    grid: list[DesignRow] | None = Field(None, description="Sweep: every design of the n_a × n_alpha grid, "
+                                                           "a-major (empty and failed ones included).")
+    n_a: int | None = Field(None, description="Sweep: grid values of a.")
+    n_alpha: int | None = Field(None, description="Sweep: grid values of alpha.")
+    results: list[DesignRow] | None = Field(None, description="evaluate_batch: one row per design, in "
+                                                              "request order.")
+    failed: int | None = Field(None, description="Sweep/evaluate_batch: designs that could not be evaluated.")
+    algorithm: Literal["mogeo", "mopso", "nsga2"] | None = Field(None, description="Optimize: the optimiser.")
+    history: list[list[float | None]] | None = Field(
+        None, description="Optimize: [evaluations, hypervolume] after each iteration.")
+    iterations: int | None = Field(None, description="Optimize: iterations run.")
+    cache_misses: int | None = Field(None, description="Optimize: evaluations computed.")
+    seed: int | None = Field(None, description="Optimize: the random seed.")
+    population: int | None = Field(None, description="Optimize: the population size.")
 
 
 # ---- misc -------------------------------------------------------------------------------------------
-class Health(BaseModel):
-    status: Literal["ok", "unavailable"]
-    cache: Literal["memory", "redis"]
-    executor: Literal["inprocess", "celery"]
-    detail: str | None = None
+class Health(Response):
+    status: Literal["ok", "unavailable"] = Field(..., description="'ok' when the service and its backing "
+                                                                  "services answer.")
+    cache: Literal["memory", "redis"] = Field(..., description="Where evaluations are cached.")
+    executor: Literal["inprocess", "celery"] = Field(..., description="Where jobs run.")
+    detail: str | None = Field(None, description="What is unavailable, when something is.")
 
 
-class ErrorMessage(BaseModel):
-    detail: str
+class ErrorMessage(Response):
+    detail: str = Field(..., description="What went wrong.")

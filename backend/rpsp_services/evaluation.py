@@ -182,6 +182,8 @@ def evaluate_cached(designs: Sequence[dict], resolution: Any, cache: Cache, comp
 def evaluate_one(design: dict, resolution: Any, cache: Cache, compute: Compute | None = None) -> dict:
     t0 = time.perf_counter()
     v = evaluate_cached([design], resolution, cache, compute, loc=("body", "design"))[0]
+    v.pop("cache_key", None)  # the core's key of the evaluation; ``key`` (the service's cache key) is kept
+    _public_names(v)
     v["compute_wall_s"] = v.get("wall_s")
     v["wall_s"] = time.perf_counter() - t0
     return v
@@ -214,8 +216,16 @@ def workspace_slice(design: dict, h: float, n_phi: int, cache: Cache) -> dict:
             raise _slice_input(exc) from exc
         value["compute_wall_s"] = time.perf_counter() - t0
         cache.set(key, value)
-    v = dict(hit if hit is not None else value)
+    v = _public_names(dict(hit if hit is not None else value))
     v.update(cached=hit is not None, key=key, wall_s=time.perf_counter() - t0)
+    return v
+
+
+def _public_names(v: dict) -> dict:
+    """The API's name of the core's D (eq. 62's characteristic length): a field named "D" collides with
+    generated clients' own variables (openapi-python-client lower-cases it to ``d``)."""
+    if "D" in v:
+        v["characteristic_length"] = v.pop("D")
     return v
 
 
@@ -262,15 +272,12 @@ def inverse_dynamics(design: dict, traj: dict, n_samples: int) -> dict:
     return out
 
 
-class _Budget(Exception):
-    pass
-
-
 def forward_dynamics(design: dict, traj: dict, t_end: float, n_samples: int, max_wall_s: float = 10.0) -> dict:
     """Replay the inverse-dynamics forces open-loop from the trajectory's initial state over [t0, t0+t_end].
 
     The integration is stopped after ``max_wall_s`` seconds of wall time (a stiff or exploding motion can
-    make the adaptive integrator crawl): that is a 422 naming ``max_forward_wall_s``, never a hung request.
+    make the adaptive integrator crawl): the answer is ``success: false`` with the samples reached and a
+    ``reason`` naming ``max_forward_wall_s``, never a hung request.
     Non-finite forces (a trajectory on a singular pose) end it at once with ``success: false`` and the
     ``reason``; a crossed type-II singularity is reported in ``singular_times`` and ``warning``, with the
     peak force fed to the integrator (``force_peak``, N).
@@ -285,19 +292,21 @@ def forward_dynamics(design: dict, traj: dict, t_end: float, n_samples: int, max
     t_eval = np.linspace(t0, t1, int(n_samples))
     forces = dynamics.inverse_dynamics_forces_fn(model, trj)
     deadline = time.monotonic() + float(max_wall_s)
+    over = {"t": None}
 
     def forces_fn(tt):
-        if time.monotonic() > deadline:
-            raise _Budget()
+        if time.monotonic() > deadline:  # out of budget: NaN forces stop the core's integration at once
+            over["t"] = over["t"] if over["t"] is not None else float(np.ravel(tt)[0])
+            return np.full(4, np.nan)
         return forces(tt)
 
-    try:
-        r = dynamics.forward_dynamics(model, forces_fn, q0[0], qd0[0], t1, t_start=t0, t_eval=t_eval,
-                                      reference=trj)
-    except _Budget:
-        raise InvalidInput(("body", "t_end"), f"t_end: the forward simulation did not finish within the server "
-                                              f"limit max_forward_wall_s = {max_wall_s} s; shorten t_end or check "
-                                              f"the parameters") from None
+    r = dynamics.forward_dynamics(model, forces_fn, q0[0], qd0[0], t1, t_start=t0, t_eval=t_eval,
+                                  reference=trj)
+    if over["t"] is not None:
+        r.success = False
+        r.reason = (f"stopped at t = {over['t']:.6g} s: the simulation did not finish within the server limit "
+                    f"max_forward_wall_s = {max_wall_s} s of computation (a stiff or exploding motion); the "
+                    f"samples up to there are returned; shorten t_end or check the parameters")
     return {"t": finite(r.t), "q": finite(r.q), "q_reference": finite(r.q_reference),
             "max_deviation": finite(r.max_deviation), "deviation": finite(r.deviation),
             "success": bool(r.success), "message": str(r.message), "reason": r.reason, "warning": r.warning,

@@ -100,7 +100,7 @@ def pareto_of(rows: list[dict], ref=None) -> tuple[list[dict], float | None, lis
 
     feas = [(r, f) for r in rows if (f := _objectives(r)) is not None]
     if not feas:
-        return [], 0.0, None
+        return [], 0.0, None if ref is None else [float(x) for x in ref]
     F = np.array([f for _, f in feas])
     idx = np.asarray(nondominated(F), dtype=int)
     front = sorted((feas[i][0] for i in idx), key=lambda r: (r["inv_volume"], r["gamma_pt"]))

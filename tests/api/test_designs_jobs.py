@@ -179,15 +179,19 @@ def test_job_limits(client, spec, limit):
 
 @pytest.mark.parametrize("spec, loc", [
     ({"kind": "optimize", "algorithm": "simplex"}, ["body", "optimize", "algorithm"]),
+    # a bound of one parameter alone is in the schema now (the union's tag is in the loc)
     ({"kind": "optimize", "population": 4, "iterations": 1, "params": {"kci_min": 2.0}},
-     ["body", "params", "kci_min"]),
+     ["body", "optimize", "params", "kci_min"]),
     ({"kind": "optimize", "population": 4, "iterations": 1, "params": {"nope": 1.0}},
      ["body", "optimize", "params", "nope"]),
     ({"kind": "sweep", "n_a": 2, "n_alpha": 2, "bounds": {"a": [1.2, 0.8]}}, ["body", "sweep", "bounds"]),
     ({"kind": "sweep", "n_a": 2, "n_alpha": 2, "params": {"a_min": 0.9}, "bounds": {"a": [0.5, 1.0]}},
      ["body", "bounds", "a"]),
     ({"kind": "evaluate_batch", "designs": [{"a": 0.8, "alpha": 0.4, "params": {"m_sc": -1.0}}]},
-     ["body", "designs", 0, "params", "m_sc"]),
+     ["body", "evaluate_batch", "designs", 0, "params", "m_sc"]),
+    # a pair rule is the core's: named by the parameter, without the tag
+    ({"kind": "optimize", "population": 4, "iterations": 1, "params": {"s_min": 2.5, "s_max": 2.4}},
+     ["body", "params", "s_min"]),
     ({"kind": "teleport"}, ["body"]),
     ({"kind": "sweep", "n_a": 2, "n_alpha": 2, "unknown": 1}, ["body", "sweep", "unknown"]),
 ])

@@ -157,10 +157,14 @@ def test_kinematics_is_fast_for_many_poses(client):
 def test_forward_simulation_has_a_wall_time_budget():
     app = create_app(make_settings(max_forward_wall_s=0.001))
     with TestClient(app) as c:
+        t0 = time.perf_counter()
         r = c.post("/api/v1/dynamics/forward", json={"design": DESIGN, "trajectory": {"kind": "paper"},
                                                      "t_end": 0.5, "n_samples": 20})
-        assert r.status_code == 422 and "max_forward_wall_s" in r.text
-        assert r.json()["detail"][0]["loc"] == ["body", "t_end"]
+        assert time.perf_counter() - t0 < 2.0
+        # out of budget: an answer saying so, with the samples reached (a valid request is not a 422)
+        body = r.json()
+        assert r.status_code == 200 and body["success"] is False and "max_forward_wall_s" in body["reason"]
+        assert len(body["t"]) < 20
     app.state.services.close()
 
 

@@ -1,31 +1,122 @@
-"""Property-based: schemathesis drives every operation of the OpenAPI document in-process; no 5xx, and
-every response matches the documented schema, and schema-invalid requests are rejected. Small caps
-(tests/api/conftest.py) keep jobs cheap.
+"""Property-based: schemathesis drives every operation of the OpenAPI document in-process with **every check**
+(no 5xx, responses match the document, schema-invalid requests are rejected, and schema-valid requests are
+accepted: ``positive_data_acceptance``). The app's own document states its configurable limits
+(``rpsp_api.main._limits_into_document``), so the small caps below are part of the schema schemathesis reads.
 
-``positive_data_acceptance`` is excluded: a schema-valid request may still be a 422 by design, because the
-core validates parameter *combinations* (s_min < s_max, a positive-definite inertia, ...) and the server's
-configurable limits (max_poses, max_n_h, ...) are not part of the JSON Schema."""
+Rules a JSON Schema cannot state (all are in the fields' descriptions) are adapted in the generated data,
+and only those: the sample times of a ``samples`` trajectory are made strictly increasing, t and q cut to one
+length, a spline that leaves h > 0 or |phi_y| < π/2 between the samples replaced by a constant pose, and
+parameter overrides that break one of the core's *pair* rules (s_min < s_max, a positive-
+definite inertia, ...: the ``Params`` description lists them) are dropped, using the core's own check.
+Everything else schemathesis generates is sent as generated."""
 
 from __future__ import annotations
 
 import schemathesis
-from schemathesis.specs.openapi.checks import positive_data_acceptance
 from hypothesis import HealthCheck, settings
 from rpsp_api.main import create_app
 
 from .conftest import make_settings
 
-# tighter still than the other API tests: every job schemathesis creates is a few cheap evaluations
-app = create_app(make_settings(max_jobs_per_client=100_000, max_n_h=4, max_n_phi=4, max_evaluations=8,
-                               max_sweep_designs=2, max_batch_designs=2, max_forward_wall_s=2.0,
-                               max_trajectory_samples=100))
+# every request schemathesis makes is cheap: only `coarse` (12×16) fits under the grid caps, so the default
+# resolution is `coarse` here (the document says so); population × (iterations + 1) <= 8 for every allowed pair
+app = create_app(make_settings(max_jobs_per_client=100_000, max_n_h=12, max_n_phi=16, max_population=4,
+                               max_iterations=1, max_evaluations=8, max_sweep_designs=1, max_batch_designs=2,
+                               max_forward_wall_s=2.0, max_trajectory_samples=100))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+
+
+def _designs(body):
+    if not isinstance(body, dict):
+        return []
+    out = [body["design"]] if isinstance(body.get("design"), dict) else []
+    out += [d for d in body.get("designs") or [] if isinstance(d, dict)]
+    if body.get("kind") in ("optimize", "sweep"):
+        out.append(body)  # a job's preset/params
+    return out
+
+
+#: the core's pair rules: the parameter a message names -> the overrides that rule involves
+PAIRS = {"s_min": {"s_min", "s_max"}, "s_max": {"s_min", "s_max"}, "b_min": {"b_min", "b_max"},
+         "b_max": {"b_min", "b_max"}, "a_min": {"a_min", "a_max"}, "a_max": {"a_min", "a_max"},
+         "a": {"a_min", "a_max"}, "l_cyl/l_pis": {"l_cyl", "l_pis", "s_max"}}
+
+
+def _drop_bad_pairs(d: dict) -> None:
+    from rpsp.model import make_model
+    from rpsp_services.evaluation import field_of
+
+    params = d.get("params")
+    while isinstance(params, dict) and params:
+        try:
+            make_model(d.get("a"), d.get("alpha"), preset=d.get("preset") or "default", params=params)
+            return
+        except ValueError as exc:
+            name = field_of(exc)
+            group = PAIRS.get(name, {name} | set(name.split("/")))
+            if not group & set(params):
+                return  # not a rule about these overrides: send it as generated
+            for n in group:
+                params.pop(n, None)
+
+
+def _unstatable_rules(body):
+    for d in _designs(body):
+        _drop_bad_pairs(d)
+    traj = body.get("trajectory") if isinstance(body, dict) else None
+    if isinstance(traj, dict) and traj.get("kind") == "samples" and isinstance(traj.get("t"), list):
+        t = traj["t"]
+        if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in t):
+            traj["t"] = [float(i) + 1e-3 * (float(x) % 1.0) for i, x in enumerate(sorted(t))]
+        q = traj.get("q")
+        if isinstance(q, list) and len(q) != len(traj["t"]) and min(len(q), len(traj["t"])) >= 4:
+            n = min(len(q), len(traj["t"]))  # t and q of one length
+            traj["t"], traj["q"] = traj["t"][:n], q[:n]
+        _interpolant_in_range(traj, body)
+    return body
+
+
+def _interpolant_in_range(traj: dict, body: dict) -> None:
+    """The spline through the samples must stay at h > 0 and |phi_y| < π/2 *between* them too (the samples
+    themselves are bounded by the schema); when it does not, the poses are made one constant pose."""
+    import numpy as np
+    from rpsp.trajectory import spline_trajectory
+
+    try:
+        t = np.asarray(traj["t"], dtype=float)
+        tr = spline_trajectory(t, traj["q"])
+        n = int(body.get("n_samples") or 201)
+        q = np.asarray(tr.evaluate(np.linspace(t[0], t[-1], max(n, 4 * len(t))))[0])
+        ok = bool(np.all(q[:, 0] > 0) and np.all(np.abs(q[:, 2]) < np.pi / 2))
+    except (ValueError, TypeError, IndexError):
+        ok = False
+    if not ok and isinstance(traj.get("q"), list) and traj["q"]:
+        traj["q"] = [list(traj["q"][0])] * len(traj["q"])
+
+
+def _positive(case) -> bool:
+    """Is this a positive (schema-valid) case? Only those are adapted: a negative case stays invalid."""
+    meta = getattr(case, "_meta", None)
+    mode = getattr(getattr(meta, "generation", None), "mode", None)
+    return str(getattr(mode, "value", mode)) == "positive"
 
 
 @schema.parametrize()
 @settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 def test_api_conforms(case):
-    case.call_and_validate(excluded_checks=[positive_data_acceptance], timeout=30)
+    if _positive(case) and isinstance(case.body, dict):  # every phase (examples, coverage, fuzzing)
+        case.body = _unstatable_rules(case.body)
+    case.call_and_validate(timeout=30)
+
+
+def test_the_document_states_the_limits():
+    doc = app.openapi()
+    s = doc["components"]["schemas"]
+    assert s["ResolutionGrid"]["properties"]["n_h"]["maximum"] == 12
+    assert s["InverseKinematicsRequest"]["properties"]["poses"]["maxItems"] == 500
+    assert s["OptimizeJob"]["properties"]["population"]["maximum"] == 4
+    res = s["EvaluateRequest"]["properties"]["resolution"]
+    assert res["anyOf"][0]["enum"] == ["coarse"] and res["default"] == "coarse"
 
 
 def teardown_module(module):

@@ -45,7 +45,12 @@ def test_slice_below_the_workspace_is_empty(client):
 
 
 def test_n_phi_default_is_capped_by_the_server_limit(client):
-    r = client.post(URL, json={"design": DESIGN, "h": 1.95})  # default 24 > max_n_phi = 6
+    # left out: the default (24) capped at max_n_phi = 6, as the document states; given: checked
+    r = client.post(URL, json={"design": DESIGN, "h": 1.95})
+    assert r.status_code == 200 and r.json()["n_phi"] == 6
+    assert client.app.openapi()["components"]["schemas"]["WorkspaceSliceRequest"]["properties"]["n_phi"][
+        "default"] == 6
+    r = client.post(URL, json={"design": DESIGN, "h": 1.95, "n_phi": 24})
     assert r.status_code == 422
     e = r.json()["detail"][0]
     assert e["loc"] == ["body", "n_phi"] and "max_n_phi" in e["msg"]

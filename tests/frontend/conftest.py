@@ -36,7 +36,9 @@ def start_api(port: int, log_path: Path) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "rpsp_api.main:create_app",
                              "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
                             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    deadline = time.time() + 60
+    # the API answers /health once its kernels are compiled or loaded (warm start): up to ~100 s on a
+    # loaded machine with an empty numba cache, ~1 s with a warm one
+    deadline = time.time() + 180
     while time.time() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"the API exited ({proc.returncode}); see {log_path}")
@@ -47,7 +49,7 @@ def start_api(port: int, log_path: Path) -> subprocess.Popen:
             pass
         time.sleep(0.2)
     stop_api(proc)
-    raise RuntimeError(f"the API did not answer /health within 60 s; see {log_path}")
+    raise RuntimeError(f"the API did not answer /health within 180 s; see {log_path}")
 
 
 def stop_api(proc: subprocess.Popen) -> None:

@@ -134,6 +134,6 @@ def test_a_joint_that_cannot_turn_is_refused():
     import pytest
     from rpsp.model import GAMMA_MAX_MIN, make_model
 
-    with pytest.raises(ValueError, match="gamma_max: must be >= 0.001 rad"):
+    with pytest.raises(ValueError, match="gamma_max: must be >= 0.05 rad"):
         make_model(0.83, 0.46, params={"gamma_max": 5e-324})
     make_model(0.83, 0.46, params={"gamma_max": GAMMA_MAX_MIN})  # the smallest accepted one builds

@@ -338,6 +338,32 @@ class Workspace:
                 "phi_z_lo": bool(g[..., 0].any()), "phi_z_hi": bool(g[..., -1].any())}
 
 
+#: most lattice cells one probe pass may visit: the nominal box's cells (its φz range grows as 1/gamma_max)
+MAX_PROBE_POINTS = 60_000_000
+#: lattice cells per chunk of the probe's violation report (its pose and violation arrays: ~120 B a cell)
+PROBE_CHUNK = 2_000_000
+
+
+def _probe_report(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]) -> dict:
+    """The closest probe pose to geometric feasibility and the violation counts, over the product of
+    ``axes``, in chunks along φz so that memory stays bounded (~0.25 GB) whatever the box."""
+    per_k = max(1, len(axes[0]) * len(axes[1]) * len(axes[2]))
+    step = max(1, PROBE_CHUNK // per_k)
+    best = None
+    counts = np.zeros(len(CONSTRAINT_NAMES), dtype=np.int64)
+    n = 0
+    for s0 in range(0, len(axes[3]), step):
+        q_p, violated, violation = probe_violations(model, lat, axes[:3] + (axes[3][s0:s0 + step],))
+        counts += violated.sum(axis=0)
+        n += len(q_p)
+        k = int(np.argmin(violation))
+        if best is None or violation[k] < best["violation"]:
+            best = {"violation": float(violation[k]), "q": q_p[k].tolist(),
+                    "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, violated[k]) if v]}
+    best.update(counts={nm: int(c) for nm, c in zip(CONSTRAINT_NAMES, counts)}, n_probe=int(n))
+    return best
+
+
 def probe_stride(resolution: Resolution) -> int:
     return max(1, resolution.n_phi // 8)
 
@@ -353,6 +379,13 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
     best = None
     for st, off in ((stride, stride // 2), (max(1, stride // 2), 0)):
         axes = _probe_axes(nominal, st, off)
+        n_probe = int(np.prod([len(a) for a in axes], dtype=np.int64))
+        if n_probe > MAX_PROBE_POINTS:
+            raise ValueError(
+                f"gamma_max: {model.gamma_max:.4g} rad is too small for the resolution {res.n_h}x{res.n_phi}: "
+                f"the lattice cell is 2·gamma_max/n_phi = {lat.dphi:.3g} rad, so probing the φz range "
+                f"±(π/2 + gamma_max) takes {n_probe:,} cells, over the cap MAX_PROBE_POINTS = "
+                f"{MAX_PROBE_POINTS:,}; use a coarser resolution or a larger gamma_max")
         pgeo, _, _ = evaluate_grid(model, lat, axes)
         n_eval += pgeo.size
         if pgeo.any():
@@ -360,13 +393,9 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
             found = (np.stack([axes[d][hit[:, d]] for d in range(4)], axis=1), st)
             break
         # nothing geometrically feasible: the closest probe pose and its violations, for the report
-        q_p, violated, violation = probe_violations(model, lat, axes)
-        k = int(np.argmin(violation))
-        if best is None or violation[k] < best["violation"]:
-            best = {"violation": float(violation[k]), "q": q_p[k].tolist(),
-                    "violated": [n for n, v in zip(CONSTRAINT_NAMES, violated[k]) if v],
-                    "counts": {n: int(c) for n, c in zip(CONSTRAINT_NAMES, violated.sum(axis=0))},
-                    "n_probe": int(len(q_p))}
+        rep = _probe_report(model, lat, axes)
+        if best is None or rep["violation"] < best["violation"]:
+            best = rep
         if st == 1:
             break
     if found is None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from rpsp_services import evaluation
 
-from ..deps import ServicesDep, SettingsDep, check_max, check_resolution
+from ..deps import ServicesDep, SettingsDep, check_max, check_resolution, default_resolution, default_within
 from ..schemas import Evaluation, EvaluateRequest, ParametersResponse, WorkspaceSlice, WorkspaceSliceRequest
 
 router = APIRouter(prefix="/designs", tags=["designs"])
@@ -12,6 +12,7 @@ router = APIRouter(prefix="/designs", tags=["designs"])
 @router.post("/evaluate", response_model=Evaluation)
 def evaluate(req: EvaluateRequest, services: ServicesDep, settings: SettingsDep):
     """A design's objectives (workspace volume, 1/V_T, Γ_pt, ...), served from the cache when known."""
+    default_resolution(req, settings)
     check_resolution(settings, req.resolution)
     resolution = req.resolution if isinstance(req.resolution, str) else req.resolution.model_dump()
     return evaluation.evaluate_one(req.design.model_dump(), resolution, services.cache,
@@ -22,6 +23,7 @@ def evaluate(req: EvaluateRequest, services: ServicesDep, settings: SettingsDep)
 def workspace(req: WorkspaceSliceRequest, services: ServicesDep, settings: SettingsDep):
     """The orientation workspace at heave h: every feasible [phi_x, phi_y, phi_z] cell with its λ_pt,
     served from the cache when known."""
+    default_within(req, "n_phi", settings.max_n_phi)
     check_max(("body", "n_phi"), "max_n_phi", req.n_phi, settings.max_n_phi, "n_phi")
     return evaluation.workspace_slice(req.design.model_dump(), req.h, req.n_phi, services.cache)
 

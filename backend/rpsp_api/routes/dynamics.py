@@ -3,7 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from rpsp_services import evaluation
 
-from ..deps import SettingsDep, check_max
+from ..deps import SettingsDep, check_max, default_within
 from ..schemas import (ForwardDynamicsRequest, ForwardDynamicsResponse, InverseDynamicsRequest,
                        InverseDynamicsResponse, SampledTrajectory)
 
@@ -11,6 +11,7 @@ router = APIRouter(prefix="/dynamics", tags=["dynamics"])
 
 
 def _check(req, settings) -> None:
+    default_within(req, "n_samples", settings.max_trajectory_samples)
     check_max(("body", "n_samples"), "max_trajectory_samples", req.n_samples, settings.max_trajectory_samples,
               "n_samples")
     if isinstance(req.trajectory, SampledTrajectory):
@@ -30,6 +31,7 @@ def inverse(req: InverseDynamicsRequest, settings: SettingsDep):
 def forward(req: ForwardDynamicsRequest, settings: SettingsDep):
     """The motion the inverse-dynamics forces produce when applied open-loop, against the reference."""
     _check(req, settings)
+    default_within(req, "t_end", settings.max_t_end)
     check_max(("body", "t_end"), "max_t_end", req.t_end, settings.max_t_end, "t_end (s)")
     return evaluation.forward_dynamics(req.design.model_dump(), req.trajectory.model_dump(), req.t_end,
                                        req.n_samples, max_wall_s=settings.max_forward_wall_s)

@@ -11,7 +11,7 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/health", response_model=Health, responses={503: {"model": Health, "description": "Redis down"}})
-def health(services: ServicesDep):
+def check(services: ServicesDep):
     """Liveness and mode: which cache and executor this server uses; 503 when Redis cannot be reached."""
     body = {"status": "ok", "cache": services.cache_kind, "executor": services.executor_kind}
     try:

@@ -5,7 +5,8 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request
 from rpsp_services import evaluation
 
-from ..deps import ClientDep, ServicesDep, SettingsDep, check_max, check_resolution
+from ..deps import (ClientDep, ServicesDep, SettingsDep, check_max, check_resolution, default_resolution,
+                    default_within)
 from ..schemas import (ErrorMessage, EvaluateBatchJob, JobCreated, JobList, JobRequest, JobResult, JobStatus,
                        OptimizeJob, SweepJob)
 
@@ -15,8 +16,12 @@ NOT_FOUND = {404: {"model": ErrorMessage, "description": "No job with that id."}
 
 
 def _check_limits(job, settings) -> None:
+    default_resolution(job, settings)
     check_resolution(settings, job.resolution)
     if isinstance(job, OptimizeJob):
+        default_within(job, "population", min(settings.max_population, settings.max_evaluations // 2))
+        default_within(job, "iterations", min(settings.max_iterations,
+                                              settings.max_evaluations // max(1, job.population) - 1))
         check_max(("body", "population"), "max_population", job.population, settings.max_population, "population")
         check_max(("body", "iterations"), "max_iterations", job.iterations, settings.max_iterations, "iterations")
         check_max(("body", "iterations"), "max_evaluations", job.population * (job.iterations + 1),
@@ -29,7 +34,7 @@ def _check_limits(job, settings) -> None:
                   "number of designs")
 
 
-@router.post("", status_code=202, response_model=JobCreated,
+@router.post("", status_code=202, response_model=JobCreated, name="create",
              responses={429: {"model": ErrorMessage, "description": "Too many queued or running jobs "
                                                                     "for this client (max_jobs_per_client)."}})
 def create_job(job: JobRequest, request: Request, services: ServicesDep, settings: SettingsDep, client: ClientDep):
@@ -38,31 +43,31 @@ def create_job(job: JobRequest, request: Request, services: ServicesDep, setting
     spec = job.model_dump(mode="json")
     evaluation.validate_job_spec(spec)  # bad params/bounds/resolution -> 422 now, not a failed job later
     rec = services.runner.submit(spec, client=client)
-    base = str(request.url_for("jobs-get_job", job_id=rec["id"]).path)
+    base = str(request.url_for("status", job_id=rec["id"]).path)
     return {"id": rec["id"], "status_url": base, "result_url": base + "/result"}
 
 
-@router.get("", response_model=JobList)
+@router.get("", response_model=JobList, name="list")
 def list_jobs(services: ServicesDep,
               limit: Annotated[int, Query(ge=1, le=500, description="Most jobs to list.")] = 50):
     """The jobs known to the job store (id, kind, status, progress, created_at, ...), newest first."""
     return {"jobs": services.store.list(limit)}
 
 
-@router.get("/{job_id}", response_model=JobStatus, responses=NOT_FOUND, name="jobs-get_job")
+@router.get("/{job_id}", response_model=JobStatus, responses=NOT_FOUND, name="status")
 def get_job(job_id: str, services: ServicesDep):
     """Status and progress (0..1) of a job."""
     return services.store.get(job_id)
 
 
-@router.get("/{job_id}/result", response_model=JobResult,
+@router.get("/{job_id}/result", response_model=JobResult, name="result",
             responses={**NOT_FOUND, 409: {"model": ErrorMessage, "description": "Not finished (or not succeeded)."}})
 def get_result(job_id: str, services: ServicesDep):
     """The Pareto front (and, for a sweep, every design's objectives) of a finished job."""
     return services.store.result(job_id)
 
 
-@router.delete("/{job_id}", response_model=JobStatus,
+@router.delete("/{job_id}", response_model=JobStatus, name="cancel",
                responses={**NOT_FOUND, 409: {"model": ErrorMessage, "description": "Already finished."}})
 def cancel_job(job_id: str, services: ServicesDep):
     """Cancel a queued or running job (a running one stops at its next check)."""
