@@ -150,9 +150,9 @@ class Evaluation(Response):
     empty: bool = Field(..., description="True when no grid point is feasible.")
     empty_reason: str | None = Field(None, description="Why the workspace is empty (the constraint that "
                                                        "empties it), when it is.")
-    infeasibility: float = Field(..., description="0 for a non-empty workspace; > 0, growing with the distance "
-                                                  "from feasibility, for an empty one (what optimisers push "
-                                                  "down).")
+    infeasibility: float | None = Field(..., description="0 for a non-empty workspace; > 0, growing with the "
+                                                         "distance from feasibility, for an empty one (what "
+                                                         "optimisers push down); null when not finite.")
     resolution: GridShape = Field(..., description="The grid the numbers were computed on.")
     convention: str = Field(..., description="Angular-velocity convention of λ_pt ('twist': ‖ω‖ of the "
                                              "platform's angular velocity).")
