@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, Strict as StrictType, create_model, field_serializer,
                       model_serializer, model_validator)
-from rpsp.kinematics import CONSTRAINT_NAMES
+from rpsp.kinematics import CONSTRAINT_NAMES, PHI_Y_LIMIT
 from rpsp.model import GAMMA_MAX_MIN, PARAMETERS, PRESETS
 
 A_MIN = float(PRESETS["default"]["a_min"])
@@ -35,9 +35,10 @@ Int = Annotated[int, BeforeValidator(_integral)]
 
 H = Annotated[float, StrictType(), Field(allow_inf_nan=False, ge=0.01, le=10.0, description="heave h (m), >= 1 cm")]
 Angle = Annotated[float, StrictType(), Field(allow_inf_nan=False, ge=-10.0, le=10.0, description="angle (rad)")]
-#: phi_y in (-π/2, π/2): eq. 4's Euler angles are singular at |phi_y| = π/2 (the core refuses it)
-AngleY = Annotated[float, StrictType(), Field(allow_inf_nan=False, gt=-HALF_PI, lt=HALF_PI,
-                                               description="phi_y (rad), |phi_y| < π/2")]
+#: |phi_y| below the core's PHI_Y_LIMIT (just under π/2): eq. 4's Euler angles are singular at π/2
+AngleY = Annotated[float, StrictType(), Field(allow_inf_nan=False, gt=-PHI_Y_LIMIT, lt=PHI_Y_LIMIT,
+                                               description="phi_y (rad), |phi_y| < π/2 (the core's limit "
+                                                           "PHI_Y_LIMIT, just under it)")]
 #: a JSON array of 4 numbers (lax only in taking an array for the tuple; each number is strict)
 Pose = Annotated[tuple[H, Angle, AngleY, Angle], Field(strict=False, description="[h (m), phi_x, phi_y, phi_z (rad)], "
                                                       "R = Rz·Ry·Rx", examples=[[1.9, 0.05, -0.02, 0.1]])]

@@ -80,6 +80,7 @@ def _interpolant_in_range(traj: dict, body: dict) -> None:
     """The spline through the samples must stay at h > 0 and |phi_y| < π/2 *between* them too (the samples
     themselves are bounded by the schema); when it does not, the poses are made one constant pose."""
     import numpy as np
+    from rpsp.kinematics import PHI_Y_LIMIT
     from rpsp.trajectory import spline_trajectory
 
     try:
@@ -87,7 +88,7 @@ def _interpolant_in_range(traj: dict, body: dict) -> None:
         tr = spline_trajectory(t, traj["q"])
         n = int(body.get("n_samples") or 201)
         q = np.asarray(tr.evaluate(np.linspace(t[0], t[-1], max(n, 4 * len(t))))[0])
-        ok = bool(np.all(q[:, 0] > 0) and np.all(np.abs(q[:, 2]) < np.pi / 2))
+        ok = bool(np.all(q[:, 0] > 0) and np.all(np.abs(q[:, 2]) < PHI_Y_LIMIT))
     except (ValueError, TypeError, IndexError):
         ok = False
     if not ok and isinstance(traj.get("q"), list) and traj["q"]:

@@ -31,7 +31,11 @@ def _direct(a, alpha, res=RES):
 
 def test_cached_evaluate_and_optimize_through_worker(redis_server, stack_factory, waiter):
     st = stack_factory(redis_server.url)
-    st.worker("w1")
+    w = st.worker("w1")
+    # warm start: the kernels were compiled or loaded before the worker said it was ready to consume
+    text = w.text()
+    assert "rpsp worker: numerical kernels ready in" in text
+    assert text.index("numerical kernels ready") < text.index(" ready.", text.index("numerical kernels ready") + 30)
     api = st.api()
     assert httpx.get(api + "/health").json() == {"status": "ok", "cache": "redis", "executor": "celery",
                                                  "detail": None}
