@@ -64,7 +64,7 @@ class Stack:
         self.procs: list[Proc] = []
         self.api_url: str | None = None
 
-    def worker(self, name: str, timeout: float = 30.0, concurrency: int = 1) -> Proc:
+    def worker(self, name: str, timeout: float = 120.0, concurrency: int = 1) -> Proc:
         argv = [sys.executable, "-m", "celery", "-A", "rpsp_worker.app", "worker", "-P", "prefork",
                 "-c", str(concurrency),
                 "--loglevel=info", "-n", f"{name}@%h", "--without-gossip", "--without-mingle"]
