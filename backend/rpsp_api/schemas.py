@@ -7,7 +7,7 @@ Static bounds here are the physical ones (from the core's presets); the configur
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Literal, Union
 
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, Strict as StrictType, create_model, field_serializer,
                       model_serializer, model_validator)
@@ -500,8 +500,8 @@ class JobResult(Response):
                                                        "sorted by inv_volume.")
     hypervolume: float | None = Field(..., description="Hypervolume of the front w.r.t. hv_ref "
                                                        "(1/(m·rad³)·W).")
-    hv_ref: list[float] | None = Field(None, description="Reference point [1/V_T, Γ_pt] of the hypervolume; "
-                                                         "null when the front is empty.")
+    hv_ref: list[float] | None = Field(None, description="Reference point [1/V_T, Γ_pt] of the hypervolume "
+                                                         "(the job's hv_ref, default [200, 20]).")
     evaluations: int = Field(..., description="Design evaluations the job made (cache hits included).")
     cache_hits: int = Field(..., description="Evaluations served from the cache.")
     wall_s: float = Field(..., description="Time from the job's start to its end (s).")

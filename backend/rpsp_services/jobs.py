@@ -183,11 +183,6 @@ class MemoryJobStore:
             d[int(index)] = json.dumps(value, allow_nan=False)
             return len(d)
 
-    def chunks_done(self, job_id: str) -> set[int]:
-        """Indices of the chunks whose results are stored."""
-        with self._lock:
-            return set(self._chunks.get(job_id, {}))
-
     def chunk_state(self, job_id: str, index: int) -> tuple[bool, int]:
         """(is chunk ``index`` stored, how many chunks are stored)."""
         with self._lock:
@@ -466,11 +461,6 @@ class RedisJobStore:
             pipe.hset(self._k(job_id), "updated_at", repr(time.time()))
             pipe.hlen(key)
             return int(pipe.execute()[-1])
-
-    def chunks_done(self, job_id: str) -> set[int]:
-        """Indices of the chunks whose results are stored."""
-        with redis_errors("job store"):
-            return {int(k) for k in self.r.hkeys(self._k(job_id, "chunks"))}
 
     def chunk_state(self, job_id: str, index: int) -> tuple[bool, int]:
         """(is chunk ``index`` stored, how many chunks are stored): O(1), for every chunk delivery."""

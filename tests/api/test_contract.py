@@ -83,7 +83,7 @@ def test_readme_flow_matches_the_committed_document(api):
     assert len(fwd["deviation"]) == len(fwd["t"])
     ev = api.call("post", "/api/v1/designs/evaluate",
                   json={"design": {**D, "params": {"kci_min": 0.0}}, "resolution": "coarse"})
-    assert ev["cached"] is False and ev["resolution"] == {"n_h": 8, "n_phi": 12} or ev["resolution"]["n_h"] > 0
+    assert ev["cached"] is False and ev["resolution"] == {"n_h": 12, "n_phi": 16}  # `coarse`
     empty = api.call("post", "/api/v1/designs/evaluate",
                      json={"design": {"a": 0.45, "alpha": 0.0, "params": {"s_max": 1.81}},
                            "resolution": {"n_h": 6, "n_phi": 6}})
@@ -104,6 +104,7 @@ def test_readme_flow_matches_the_committed_document(api):
                                                                     created["result_url"])
     assert results["optimizemogeo"]["algorithm"] == "mogeo" and results["optimizemogeo"]["history"]
     assert len(results["sweep"]["grid"]) == 9 and results["sweep"]["n_a"] == 3
+    assert results["sweep"]["hv_ref"] == [200.0, 20.0]
     assert len(results["evaluate_batch"]["results"]) == 2
     api.call("get", "/api/v1/jobs", params={"limit": 20})
 

@@ -131,6 +131,17 @@ def wait_job(api: str, job_id: str, timeout: float, seen: list | None = None) ->
     raise AssertionError(f"job {job_id} did not finish in {timeout} s: {j}")
 
 
+def wait_progress(api: str, job_id: str, minimum: float, timeout: float = 60.0) -> dict:
+    """Poll a job until its progress reaches ``minimum`` (or it is no longer queued/running)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        j = httpx.get(f"{api}/api/v1/jobs/{job_id}", timeout=5).json()
+        if j["progress"] >= minimum or j["status"] not in ("queued", "running"):
+            return j
+        time.sleep(0.05)
+    raise AssertionError(f"no progress: {j}")
+
+
 @pytest.fixture
 def waiter():
     return wait_job

@@ -15,6 +15,8 @@ import pytest
 from rpsp.model import make_model
 from rpsp.objectives import evaluate_design, resolve_resolution
 
+from .conftest import wait_progress
+
 pytestmark = [pytest.mark.redis, pytest.mark.slow, pytest.mark.timeout(240)]
 
 RES = {"n_h": 6, "n_phi": 6}
@@ -67,15 +69,6 @@ def test_cached_evaluate_and_optimize_through_worker(redis_server, stack_factory
     assert res["evaluations"] == ref.evaluations
 
 
-def _wait_progress(api, job_id, minimum, timeout=60):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        j = httpx.get(f"{api}/api/v1/jobs/{job_id}", timeout=5).json()
-        if j["progress"] >= minimum or j["status"] != "running" and j["status"] != "queued":
-            return j
-        time.sleep(0.05)
-    raise AssertionError(f"no progress: {j}")
-
 
 def test_worker_sigkill_mid_sweep_is_recovered(redis_factory, stack_factory, waiter):
     srv = redis_factory()
@@ -92,7 +85,7 @@ def test_worker_sigkill_mid_sweep_is_recovered(redis_factory, stack_factory, wai
     r = _post(api, "/jobs", {"kind": "sweep", "n_a": n_a, "n_alpha": n_alpha, "resolution": res_kill,
                              "bounds": {"a": [0.7, 1.1], "alpha": [0.3, 0.9]}})
     job_id = r.json()["id"]
-    j = _wait_progress(api, job_id, 2 / (n_a * n_alpha))
+    j = wait_progress(api, job_id, 2 / (n_a * n_alpha))
     assert j["status"] == "running", j
     w1.kill()  # SIGKILL to the worker's whole session: its chunk in flight is never acked
     j = httpx.get(f"{api}/api/v1/jobs/{job_id}").json()

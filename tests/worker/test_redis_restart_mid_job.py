@@ -17,19 +17,12 @@ import pytest
 from rpsp.model import make_model
 from rpsp.objectives import evaluate_design, resolve_resolution
 
+from .conftest import wait_progress
+
 pytestmark = [pytest.mark.redis, pytest.mark.slow, pytest.mark.timeout(600)]
 
 N = 19
 
-
-def _wait_progress(api: str, job_id: str, minimum: float, timeout: float = 240.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        j = httpx.get(f"{api}/api/v1/jobs/{job_id}", timeout=5).json()
-        if j["progress"] >= minimum or j["status"] not in ("queued", "running"):
-            return j
-        time.sleep(0.05)
-    raise AssertionError(f"no progress: {j}")
 
 
 def _wait_job_through_outage(api: str, job_id: str, timeout: float) -> dict:
@@ -63,7 +56,7 @@ def test_sweep_survives_redis_restart_at_20_percent(redis_factory, stack_factory
                    timeout=30)
     assert r.status_code == 202, r.text
     job_id = r.json()["id"]
-    j = _wait_progress(api, job_id, 0.2)
+    j = wait_progress(api, job_id, 0.2, timeout=240)
     assert j["status"] == "running", j
 
     srv.stop()  # SIGTERM: AOF flushed; the two chunks executing lose their broker connection

@@ -3,11 +3,12 @@ message was lost, and chunks that run out of time fail their designs, not the qu
 
 from __future__ import annotations
 
-import time
 
 import httpx
 import pytest
 import redis
+
+from .conftest import wait_progress
 
 pytestmark = [pytest.mark.redis, pytest.mark.slow, pytest.mark.timeout(300)]
 
@@ -23,9 +24,7 @@ def test_watchdog_resends_the_chunks_of_a_job_whose_messages_were_lost(redis_fac
     r = httpx.post(f"{api}/api/v1/jobs", json={"kind": "evaluate_batch", "designs": designs,
                                                "resolution": "standard"}, timeout=30)
     job_id = r.json()["id"]
-    deadline = time.monotonic() + 120
-    while httpx.get(f"{api}/api/v1/jobs/{job_id}").json()["progress"] <= 0 and time.monotonic() < deadline:
-        time.sleep(0.05)
+    wait_progress(api, job_id, 1e-9, timeout=120)
     w1.kill()  # SIGKILL, and every message of the broker is gone: no redelivery can bring the chunks back
     r = redis.Redis(host="127.0.0.1", port=srv.port)
     lost = [k for k in (b"rpsp", b"unacked", b"unacked_index") if r.exists(k)]

@@ -105,11 +105,9 @@ app = create_app()
 @signals.worker_init.connect
 def _warm_up(**_) -> None:
     """Compile or load every numba kernel in the main process, before the pool forks and consumes."""
-    from rpsp._fast import warmup
+    from rpsp_services.evaluation import warm_process  # the API's warm-up too
 
-    t0 = time.perf_counter()
-    warmup()
-    print(f"rpsp worker: numerical kernels ready in {time.perf_counter() - t0:.1f} s", flush=True)
+    print(f"rpsp worker: numerical kernels ready in {warm_process():.1f} s", flush=True)
 
 
 @signals.worker_ready.connect
