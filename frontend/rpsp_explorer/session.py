@@ -791,9 +791,10 @@ class Session:
                  "strokes at pose (m)", "pose feasible"]
         c1, c2 = col(ev1, ik1, self.a, self.alpha), col(ev2, ik2, a2, al2)
         rows = "\n".join(f"| {n} | {x} | {y} |" for n, x, y in zip(names, c1, c2))
+        # marks first, table last: the table's appearance tells a user (and the browser test) the marks are drawn
+        self._refresh_front_views()
         self.md_cmp.content = ("| | selected (yellow) | compared (magenta) |\n|---|---|---|\n" + rows +
                                f"\n\n_pose {[round(x, 3) for x in self.pose]}, resolution {self.dd_res.value}_")
-        self._refresh_front_views()
 
     def _clear_compare(self) -> None:
         self.compare_eval = None
