@@ -71,7 +71,9 @@ def test_parameters_table(client):
 
 
 def test_evaluate_batch_job_goes_through_the_cache(client):
-    designs = [DESIGN, {"a": 1.0, "alpha": 0.7}, {"a": 0.95, "alpha": 0.62}]
+    designs = [DESIGN, {"a": 1.0, "alpha": 0.7}, {"a": 0.91, "alpha": 0.57}]  # the last two used by no other test here
+    # the third design is evaluated (and cached) here, the second is not: the job must reuse the one and fill the other
+    client.post("/api/v1/designs/evaluate", json={"design": designs[2], "resolution": RES}).raise_for_status()
     r = client.post("/api/v1/jobs", json={"kind": "evaluate_batch", "designs": designs, "resolution": RES})
     assert r.status_code == 202, r.text
     job = r.json()
@@ -79,7 +81,7 @@ def test_evaluate_batch_job_goes_through_the_cache(client):
     assert _wait(client, job["id"])["status"] == "succeeded"
     res = client.get(job["result_url"]).json()
     assert [(row["a"], row["alpha"]) for row in res["results"]] == [(d["a"], d["alpha"]) for d in designs]
-    assert res["results"][2]["cached"] is True  # evaluated by test_evaluate_cached_second_time
+    assert res["results"][1]["cached"] is False and res["results"][2]["cached"] is True  # the third evaluated above
     # the job's evaluations are in the one cache: the API now serves them
     r = client.post("/api/v1/designs/evaluate", json={"design": designs[1], "resolution": RES})
     assert r.json()["cached"] is True
