@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from rpsp.dynamics import inverse_dynamics
-from rpsp.kinematics import inverse_kinematics
+from rpsp.kinematics import evaluate_constraints, inverse_kinematics
 from rpsp.model import make_model
 from rpsp.trajectory import paper_trajectory
 from rpsp_api.main import create_app
+
+from tests._support import assert_close
 
 from .conftest import make_settings
 
@@ -146,12 +148,18 @@ def test_bearer_token_and_cors():
     app.state.services.close()
 
 
-def test_kinematics_is_fast_for_many_poses(client):
+def test_kinematics_at_the_pose_cap_matches_core(client):
+    # speed is measured by benchmarks/bench_api.py; here the largest allowed batch (max_poses = 500) is answered
+    # in full and pose by pose equal to the core
     poses = np.column_stack([np.linspace(1.5, 2.1, 500), np.zeros((500, 3))]).tolist()
-    t0 = time.perf_counter()
     r = client.post("/api/v1/kinematics/inverse", json={"design": DESIGN, "poses": poses})
     assert r.status_code == 200 and len(r.json()["strokes"]) == 500
-    assert time.perf_counter() - t0 < 2.0
+    model, q = make_model(0.83, 0.46), np.array(poses)
+    kin = inverse_kinematics(model, q)
+    assert_close(r.json()["strokes"], kin.strokes, rtol=1e-12, what="strokes")
+    con = evaluate_constraints(model, q, kin=kin, with_kci=True)
+    assert r.json()["feasible"] == [bool(v) for v in con.feasible]
+    assert r.json()["violations"] == [list(con.names(i)) for i in range(500)]
 
 
 def test_forward_simulation_has_a_wall_time_budget():

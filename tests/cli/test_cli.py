@@ -65,13 +65,3 @@ def test_openapi_prints_the_document():
 def test_worker_without_redis_url_exit_2():
     r = run("worker")
     assert r.returncode == 2 and "REDIS_URL" in r.stderr
-
-
-def test_reproduce_without_report_module(tmp_path):
-    try:
-        import rpsp.report  # noqa: F401
-    except ImportError:
-        r = run("reproduce", "--out", str(tmp_path), "--quick")
-        assert r.returncode == 2 and "rpsp.report" in r.stderr
-    else:
-        pytest.skip("rpsp.report exists: reproduce is tested with the report")
