@@ -28,9 +28,9 @@ from ._jet import Jet, chunked
 from .kinematics import (CONSTRAINT_NAMES, DET_FWD_NOISE, as_poses, det_fwd_relative, evaluate_constraints,
                          jacobians, relative_det_fwd)
 from .trajectory import MAX_SAMPLES, Trajectory, check_times
-from .geometry import (Geometry, angular_velocity_acceleration, block_frames, geometry, leg_angular,
-                       pose_jets_euler, pose_jets_twist)
-from .model import Model
+from .geometry import (Geometry, angular_velocity_acceleration, geometry, leg_angular, pose_jets_euler,
+                       pose_jets_twist)
+from .model import Model, block_group_inertia
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -75,13 +75,6 @@ class Rotor:
 def _rot_inertia(Rb: np.ndarray, Ibar: np.ndarray) -> np.ndarray:
     """R·Ī·Rᵀ: a body's inertia about its mass centre, from its local frame to the base frame."""
     return np.matmul(np.matmul(Rb, Ibar), np.swapaxes(Rb, -1, -2))
-
-
-def block_group_inertia(model: Model) -> np.ndarray:
-    """Σ_i F_i·Ī_bl·F_iᵀ in the platform frame, F_i = [r_mp,i, k×r_mp,i, k] (eq. 37): the four blocks turn
-    rigidly with the platform, so their rotational inertia is one constant platform-frame matrix."""
-    F = block_frames(model.r_mp[None], np.array([[0.0, 0.0, 1.0]]))[0]
-    return np.einsum("iab,bc,idc->ad", F, model.I_bl, F)
 
 
 def body_states(model: Model, h: Jet, R: Jet) -> tuple[list[BodyState], list[Rotor], "Geometry"]:

@@ -233,6 +233,15 @@ _E_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1
 _E_AXES.setflags(write=False)
 
 
+def block_group_inertia(model: Model) -> np.ndarray:
+    """Σ_i F_i·Ī_bl·F_iᵀ (kg·m², platform frame), F_i = [r_mp,i, k×r_mp,i, k] (eq. 37): the four blocks turn
+    rigidly with the platform, so their rotational inertia is one constant platform-frame matrix."""
+    r = model.r_mp
+    k = np.broadcast_to(np.array([0.0, 0.0, 1.0]), r.shape)
+    F = np.stack([r, np.cross(k, r), k], -1)
+    return np.einsum("iab,bc,idc->ad", F, model.I_bl, F)
+
+
 def _is_real(value: Any) -> bool:
     """A real number: int, float, numpy integer/floating scalar or 0-d array; not bool, str or anything else."""
     if isinstance(value, np.ndarray):
