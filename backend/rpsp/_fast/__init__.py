@@ -1,0 +1,30 @@
+"""Compiled (numba) twins of the core's hot loops, one module per core module they accelerate.
+
+* :mod:`.kinematics` — the constraints of eqs. 96c-f and the KCI per pose (``rpsp.kinematics``);
+* :mod:`.dynamics` — Kane's equations and the leg-power tensor of λ_pt (``rpsp.dynamics``);
+* :mod:`.power` — the λ_pt maximiser (``rpsp.objectives.power``);
+* :mod:`.workspace` — every constraint on the workspace lattice, its boundary sub-points and the violation
+  report of an empty design (``rpsp.objectives.workspace`` and ``.evaluate``);
+
+and the helpers they share: jets in registers (:mod:`._jets`), the leg closed form (:mod:`._legs`),
+R = Rz·Ry·Rx (:mod:`._rotation`), small symmetric eigen-problems (:mod:`._eig`), the compile decorators
+and numba's presence (:mod:`._numba`), the warm-up (:mod:`._warmup`).
+
+Each kernel runs the numpy reference's arithmetic per pose in registers; it is not a second model: each is
+tested equal to its numpy reference (``backend="numpy"`` where the public function takes one). The kernels
+import nothing from the modules they accelerate. Without numba ``HAVE_NUMBA`` is False and the callers take
+their numpy paths.
+"""
+
+from __future__ import annotations
+
+from ._numba import HAVE_NUMBA
+from ._warmup import warmup
+from .dynamics import dynamics_terms_fast, leg_power_tensor_fast
+from .kinematics import constraints_fast, kci_fast
+from .power import MAXIMISE_CHUNK, maximise_power_fast
+from .workspace import grid_constraints, grid_violations, subcells_feasible
+
+__all__ = ["HAVE_NUMBA", "MAXIMISE_CHUNK", "constraints_fast", "dynamics_terms_fast", "grid_constraints",
+           "grid_violations", "kci_fast", "leg_power_tensor_fast", "maximise_power_fast", "subcells_feasible",
+           "warmup"]
