@@ -6,6 +6,11 @@
 # to this file) when they are set, and left at the programs' defaults when they are not.
 # Redis publishes no port: only the services on this compose network reach it. To add workers on other
 # hosts, see "Deployment" in README.md.
+#
+# Memory is bounded and a job is never evicted: `redis` (job records, results, the Celery queues) has a
+# maxmemory with `noeviction` (when full, writes fail and the API answers 503 with Retry-After; nothing is
+# dropped), `cache` (design evaluations only) is its own instance with `allkeys-lru` (when full it forgets
+# the least recently used evaluations; a miss costs a re-evaluation). Size both to the host.
 
 x-rpsp-service: &rpsp-service
   build: .
@@ -16,9 +21,20 @@ x-rpsp-service: &rpsp-service
 services:
   redis:
     image: redis:7
-    command: ["redis-server", "--appendonly", "yes"]
+    command: ["redis-server", "--appendonly", "yes", "--maxmemory", "1gb", "--maxmemory-policy", "noeviction"]
     volumes:
       - redis-data:/data
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+    restart: unless-stopped
+
+  cache:
+    image: redis:7
+    command: ["redis-server", "--save", "", "--appendonly", "no", "--maxmemory", "512mb",
+              "--maxmemory-policy", "allkeys-lru"]
     healthcheck:
       test: ["CMD", "redis-cli", "ping"]
       interval: 5s
@@ -31,12 +47,15 @@ services:
     command: ["rpsp", "serve", "--host", "0.0.0.0", "--port", "8000", "--no-explorer"]
     environment:
       - REDIS_URL=redis://redis:6379/0
+      - RPSP_CACHE_REDIS_URL=redis://cache:6379/0
       - RPSP_API_TOKEN
       - RPSP_CORS_ORIGINS
     ports:
       - "8000:8000"
     depends_on:
       redis:
+        condition: service_healthy
+      cache:
         condition: service_healthy
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=3)"]
@@ -49,8 +68,11 @@ services:
     command: ["rpsp", "worker", "--concurrency", "2"]
     environment:
       - REDIS_URL=redis://redis:6379/0
+      - RPSP_CACHE_REDIS_URL=redis://cache:6379/0
     depends_on:
       redis:
+        condition: service_healthy
+      cache:
         condition: service_healthy
 
   explorer:

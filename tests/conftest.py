@@ -26,8 +26,10 @@ def free_port() -> int:
 class RedisServer:
     """A private ``redis-server --daemonize yes`` on a free loopback port, stopped by its PID."""
 
-    def __init__(self, directory: Path, aof: bool = False, port: int | None = None) -> None:
+    def __init__(self, directory: Path, aof: bool = False, port: int | None = None,
+                 args: tuple[str, ...] = ()) -> None:
         self.dir = Path(directory)
+        self.args = tuple(args)  # more redis-server options, e.g. ("--maxmemory", "2mb")
         self.dir.mkdir(parents=True, exist_ok=True)
         self.aof = aof
         self.port = port or free_port()
@@ -56,6 +58,7 @@ class RedisServer:
                "--save", "", "--pidfile", str(self.pidfile), "--dir", str(self.dir),
                "--logfile", str(self.dir / "redis.log")]
         cmd += ["--appendonly", "yes", "--appendfsync", "always"] if self.aof else ["--appendonly", "no"]
+        cmd += list(self.args)
         subprocess.run(cmd, check=True, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -90,13 +93,13 @@ class RedisServer:
 
 @pytest.fixture
 def redis_factory(tmp_path_factory):
-    """``make(aof=False) -> RedisServer`` (started); every server made is stopped at teardown."""
+    """``make(aof=False, args=()) -> RedisServer`` (started); every server made is stopped at teardown."""
     if shutil.which("redis-server") is None:
         pytest.skip("redis-server is not installed")
     made: list[RedisServer] = []
 
-    def make(aof: bool = False) -> RedisServer:
-        s = RedisServer(tmp_path_factory.mktemp("redis"), aof=aof).start()
+    def make(aof: bool = False, args: tuple[str, ...] = ()) -> RedisServer:
+        s = RedisServer(tmp_path_factory.mktemp("redis"), aof=aof, args=args).start()
         made.append(s)
         return s
 

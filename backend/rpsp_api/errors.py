@@ -83,7 +83,7 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(ServiceUnavailable)
     async def _unavailable(request: Request, exc: ServiceUnavailable):
         log.warning("service unavailable on %s: %s", request.url.path, exc)
-        return _detail(503, f"service unavailable: {exc}", {"Retry-After": "5"})
+        return _detail(503, f"service unavailable: {exc}", {"Retry-After": str(exc.retry_after_s)})
 
     @app.exception_handler(JobNotFound)
     async def _not_found(request: Request, exc: JobNotFound):

@@ -8,11 +8,14 @@ socket timeout, never hangs.
 from __future__ import annotations
 
 import json
+import logging
 import threading
 from collections import OrderedDict
 from typing import Any, Iterable, Protocol
 
-from .errors import ServiceUnavailable, redis_errors
+from .errors import ServiceUnavailable, StoreFull, redis_errors
+
+log = logging.getLogger(__name__)
 
 
 class Cache(Protocol):
@@ -94,11 +97,14 @@ class RedisCache:
     def set_many(self, items: dict[str, dict]) -> None:
         if not items:
             return
-        with redis_errors("cache"):
-            pipe = self.r.pipeline(transaction=False)
-            for k, v in items.items():
-                pipe.set(self._k(k), _dumps(v), ex=self.ttl_s)
-            pipe.execute()
+        try:
+            with redis_errors("cache"):
+                pipe = self.r.pipeline(transaction=False)
+                for k, v in items.items():
+                    pipe.set(self._k(k), _dumps(v), ex=self.ttl_s)
+                pipe.execute()
+        except StoreFull as exc:  # the cache is an optimisation: a full one must not fail the request
+            log.warning("cache write of %d entries skipped: %s", len(items), exc)
 
     def get(self, key: str) -> dict | None:
         return self.get_many([key])[0]

@@ -21,6 +21,10 @@ class Settings(BaseSettings):
     redis_url: str | None = Field(
         None, validation_alias=AliasChoices("REDIS_URL", "RPSP_REDIS_URL"),
         description="Redis URL; unset = embedded mode (memory cache, in-process executor).")
+    cache_redis_url: str | None = Field(
+        None, validation_alias=AliasChoices("RPSP_CACHE_REDIS_URL", "cache_redis_url"),
+        description="Redis URL of the evaluation cache's own instance (bounded, maxmemory-policy allkeys-lru); "
+        "unset = the cache shares redis_url's instance with the job store and broker.")
     api_token: str | None = Field(
         None, validation_alias=AliasChoices("RPSP_API_TOKEN"),
         description="If set, every /api/v1 route needs 'Authorization: Bearer <token>'.")

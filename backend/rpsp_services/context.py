@@ -9,19 +9,20 @@ from .cache import MemoryCache, RedisCache
 from .config import Settings
 from .errors import ServiceUnavailable
 from .executor import CeleryExecutor, InProcessExecutor
+from .redis_policy import log_memory_warnings
 from .jobs import MemoryJobStore, RedisJobStore
 from .runner import JobRunner
 
 
-def make_redis(settings: Settings):
-    """A redis-py client with short timeouts and a single quick retry (reconnects after a Redis restart,
-    fails in about a second when Redis is down)."""
+def make_redis(settings: Settings, url: str | None = None):
+    """A redis-py client of ``url`` (default ``settings.redis_url``) with short timeouts and a single quick
+    retry (reconnects after a Redis restart, fails in about a second when Redis is down)."""
     import redis
     from redis.backoff import ConstantBackoff
     from redis.retry import Retry
 
     t = settings.redis_socket_timeout_s
-    return redis.Redis.from_url(settings.redis_url, socket_timeout=t, socket_connect_timeout=t,
+    return redis.Redis.from_url(url or settings.redis_url, socket_timeout=t, socket_connect_timeout=t,
                                 retry=Retry(ConstantBackoff(0.05), 1), health_check_interval=15)
 
 
@@ -81,9 +82,10 @@ class Services:
         self.executor.shutdown()
         if self.sync_executor is not None:
             self.sync_executor.shutdown()
-        if self.redis is not None:
+        cache_client = getattr(self.cache, "r", None)  # the cache's own instance, when it has one
+        for client in {id(c): c for c in (self.redis, cache_client) if c is not None}.values():
             try:
-                self.redis.close()
+                client.close()
             except Exception:
                 pass
 
@@ -93,7 +95,9 @@ def build_services(settings: Settings, celery_app=None, executor=None) -> Servic
     pass its ``celery_app`` so chunk tasks are published on the worker's own connection."""
     if settings.redis_url:
         r = make_redis(settings)
-        cache = RedisCache(r, settings.key_prefix, settings.cache_ttl_s)
+        rc = make_redis(settings, settings.cache_redis_url) if settings.cache_redis_url else r
+        log_memory_warnings(r, None if rc is r else rc)
+        cache = RedisCache(rc, settings.key_prefix, settings.cache_ttl_s)
         store = RedisJobStore(r, settings.key_prefix, settings.job_ttl_s)
         if executor is None:
             if celery_app is None:

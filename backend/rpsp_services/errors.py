@@ -10,7 +10,16 @@ class ServiceError(Exception):
 
 
 class ServiceUnavailable(ServiceError):
-    """A backing service (Redis, the Celery broker) cannot be reached -> HTTP 503."""
+    """A backing service (Redis, the Celery broker) cannot be reached -> HTTP 503 with Retry-After."""
+
+    retry_after_s = 5
+
+
+class StoreFull(ServiceUnavailable):
+    """Redis refuses writes: it reached its maxmemory under ``noeviction`` -> HTTP 503; nothing was written
+    (and nothing evicted); it clears when retention or an operator frees memory."""
+
+    retry_after_s = 30
 
 
 class JobNotFound(ServiceError):
@@ -44,10 +53,13 @@ class InvalidInput(ServiceError):
 
 @contextlib.contextmanager
 def redis_errors(what: str):
-    """Turn redis-py connection/timeout errors into :class:`ServiceUnavailable`."""
+    """Turn redis-py connection/timeout errors into :class:`ServiceUnavailable`, a full Redis (OOM under
+    ``noeviction``) into :class:`StoreFull`."""
     import redis.exceptions as rex
 
     try:
         yield
+    except rex.OutOfMemoryError as exc:
+        raise StoreFull(f"Redis ({what}) is full (maxmemory reached, nothing evicted): {exc}") from exc
     except (rex.ConnectionError, rex.TimeoutError, rex.BusyLoadingError, OSError) as exc:
         raise ServiceUnavailable(f"Redis ({what}) unavailable: {exc.__class__.__name__}: {exc}") from exc

@@ -18,7 +18,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from . import evaluation as ev
-from .errors import ServiceUnavailable
+from .errors import ServiceUnavailable, StoreFull
 
 log = logging.getLogger("rpsp_services.executor")
 
@@ -110,9 +110,12 @@ class CeleryExecutor:
 
     def _send(self, name: str, args: list) -> None:
         from kombu.exceptions import OperationalError
+        from redis.exceptions import OutOfMemoryError
 
         try:
             self.app.send_task(name, args=args, retry=True, retry_policy=self.RETRY_POLICY)
+        except OutOfMemoryError as exc:
+            raise StoreFull(f"Celery broker's Redis is full (maxmemory reached): {exc}") from exc
         except (OperationalError, OSError, ConnectionError) as exc:
             raise ServiceUnavailable(f"Celery broker unavailable: {exc}") from exc
 

@@ -212,3 +212,26 @@ def test_dockerfile_installs_runtime_dependencies_only():
     runs = " ".join(rest for keyword, rest in instructions if keyword == "RUN")
     assert re.search(r"pip install (--\S+ )*\.(\s|$|&)", runs)
     assert "[dev]" not in runs
+
+
+def test_redis_memory_is_bounded_and_only_the_cache_may_evict(compose, redis_factory):
+    """The compose file's two Redis commands, run for real on private redis-servers: the job store is bounded
+    with noeviction, the cache is bounded with allkeys-lru, and the service's start-up check finds nothing."""
+    from rpsp_services.redis_policy import log_memory_warnings
+
+    services = compose["services"]
+    for name in ("api", "worker"):
+        env = _env(services[name])
+        assert env.get("RPSP_CACHE_REDIS_URL") == "redis://cache:6379/0", name
+        assert services[name]["depends_on"]["cache"]["condition"] == "service_healthy", name
+    assert not services["cache"].get("ports") and not services["cache"].get("volumes")
+    started = {}
+    for name, policy in (("redis", "noeviction"), ("cache", "allkeys-lru")):
+        cmd = _command(services[name])
+        assert cmd[0] == "redis-server"
+        assert cmd[cmd.index("--maxmemory-policy") + 1] == policy, name
+        srv = redis_factory(args=tuple(a for a in cmd[1:] if a != "/data"))
+        got = srv.client().config_get("maxmemory*")
+        assert int(got["maxmemory"]) > 0 and got["maxmemory-policy"] == policy, (name, got)
+        started[name] = srv.client()
+    assert log_memory_warnings(started["redis"], started["cache"]) == []
