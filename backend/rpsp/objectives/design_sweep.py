@@ -1,4 +1,5 @@
-"""Exhaustive sweep of the design box (a, α) and its exact Pareto front of (1/V_T, Γ_pt)."""
+"""Exhaustive sweep of the design box (a, α) and its exact Pareto front of (1/V_T, Γ_pt); the one builder of
+the sweep grid (:func:`design_grid`) and of its mirror pairs (a, α) ↔ (a, π/2 − α) (:func:`mirror_sources`)."""
 
 from __future__ import annotations
 
@@ -12,40 +13,34 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..model import make_model
-from .evaluate import DesignEvaluation, check_convention, check_D, check_volume_mode, evaluate_design
+from ..pareto import nondominated
+from .evaluate import (DesignEvaluation, check_convention, check_D, check_volume_mode, design_cache_key,
+                       evaluate_design)
 from .resolution import resolve_resolution
 
 DEFAULT_BOUNDS = ((0.45, 1.5), (0.0, math.pi / 2))
 MAX_SWEEP_DESIGNS = 40_000
 
 
-def nondominated(F: np.ndarray) -> np.ndarray:
-    """Indices of the non-dominated rows of F (N, 2), objectives minimised (rpsp.optimize's filter)."""
-    try:
-        from ..optimize.metrics import nondominated as nd
-    except Exception:  # pragma: no cover - fallback if the optimiser package is unavailable
-        return _nondominated_2d(F)
-    return nd(F)
+def design_grid(n_a: int, n_alpha: int, bounds: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+    """The sweep's grid: ``n_a`` values of a (m) and ``n_alpha`` values of α (rad), each ``np.linspace`` over
+    its ``bounds`` pair (both ends included; a single value is the lower bound). Every sweep builds its grid
+    here: :func:`sweep` and the service's sweep jobs (``rpsp_services.job_specs.sweep_designs``)."""
+    (a_lo, a_hi), (al_lo, al_hi) = bounds
+    return (np.linspace(float(a_lo), float(a_hi), int(n_a)),
+            np.linspace(float(al_lo), float(al_hi), int(n_alpha)))
 
 
-def _nondominated_2d(F: np.ndarray) -> np.ndarray:
-    """Exact 2-D filter: sort by f1 then f2; keep rows whose f2 beats every earlier row's."""
-    F = np.asarray(F, dtype=float)
-    if len(F) == 0:
-        return np.zeros(0, dtype=int)
-    order = np.lexsort((F[:, 1], F[:, 0]))
-    keep = np.zeros(len(F), dtype=bool)
-    best = np.inf
-    i = 0
-    while i < len(order):
-        j = i
-        while j + 1 < len(order) and np.all(F[order[j + 1]] == F[order[i]]):
-            j += 1
-        if F[order[i], 1] < best:
-            keep[order[i:j + 1]] = True
-            best = F[order[i], 1]
-        i = j + 1
-    return np.flatnonzero(keep)
+def mirror_sources(n_alpha: int, alpha_bounds: Sequence[float]) -> np.ndarray | None:
+    """For an α grid symmetric about π/4 (``alpha_bounds`` lo + hi = π/2, two values or more): the column
+    each column copies, ``min(j, n_alpha − 1 − j)`` (column j is the mirror α ↔ π/2 − α of column
+    n_alpha − 1 − j; the middle column of an odd grid, α = π/4, is its own mirror and computed). ``None``
+    for any other grid: a mirror outside the grid cannot be reused."""
+    lo, hi = (float(x) for x in alpha_bounds)
+    if n_alpha < 2 or abs(lo + hi - math.pi / 2) >= 1e-12:
+        return None
+    j = np.arange(int(n_alpha))
+    return np.minimum(j, n_alpha - 1 - j)
 
 
 @dataclass
@@ -95,12 +90,18 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
           params: Mapping[str, Any] | None = None, bounds: Sequence[Sequence[float]] | None = None,
           processes: int | None = None, progress: Callable[[float], Any] | None = None, D: float = 1.0,
           convention: str = "twist", volume_mode: str = "4d", use_symmetry: bool | None = None) -> SweepResult:
-    """Evaluate every design of an n_a × n_alpha grid over ``bounds`` and find the exact Pareto front.
+    """Evaluate every design of an n_a × n_alpha grid (:func:`design_grid`) over ``bounds`` and find the
+    exact Pareto front.
 
     With the twist convention and an α grid symmetric about π/4, only one design of each mirror pair
-    (a, α) ↔ (a, π/2 − α) is computed (the same machine turned 90° about z; docs/model.md, "Frames and
-    geometry"). ``processes``: worker processes (None → all cores, 1 → in this process).
-    ``progress(fraction)`` after each design.
+    (a, α) ↔ (a, π/2 − α) is computed and the other copies it (:func:`mirror_sources`; ``use_symmetry=False``
+    computes both). The two are one machine turned 90° about z (docs/model.md, "Frames and geometry"), but
+    a copy is not the other design's own evaluation: V_T is the volume in the ZYX Euler angles (h, φx, φy,
+    φz), whose volume element the quarter turn does not preserve (it preserves cos φy·dφ), and the lattice
+    is not mapped onto itself. Measured for (0.6, 0.3) against (0.6, π/2 − 0.3): V_T differs by 2.3 % at
+    ``coarse`` and 2.5 % at 48×72 (the cos φy-weighted volumes agree to 0.05 %), Γ_pt by the discretisation
+    error (0.5 % at ``coarse``, 0.06 % at 48×72). ``processes``: worker processes (None → all cores,
+    1 → in this process). ``progress(fraction)`` after each computed design.
     """
     for name, v in (("n_a", n_a), ("n_alpha", n_alpha)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -123,15 +124,14 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
     # validate the preset/params once (raises ValueError naming the parameter)
     make_model(a_lo, al_lo, preset=preset, params=params)
     make_model(a_hi, al_hi, preset=preset, params=params)
-    A = np.linspace(a_lo, a_hi, n_a) if n_a > 1 else np.array([0.5 * (a_lo + a_hi)])
-    AL = np.linspace(al_lo, al_hi, n_alpha) if n_alpha > 1 else np.array([0.5 * (al_lo + al_hi)])
-    symmetric = abs(al_lo + al_hi - math.pi / 2) < 1e-12 and n_alpha > 1
+    A, AL = design_grid(n_a, n_alpha, ((a_lo, a_hi), (al_lo, al_hi)))
+    sources = mirror_sources(n_alpha, (al_lo, al_hi))
     if use_symmetry is None:
-        use_symmetry = symmetric and convention == "twist"
-    if use_symmetry and not symmetric:
+        use_symmetry = sources is not None and convention == "twist"
+    if use_symmetry and sources is None:
         raise ValueError("use_symmetry: the alpha grid must be symmetric about pi/4 (bounds.alpha lo + hi = pi/2)")
-    # the mirror of column j is column n_alpha - 1 - j; compute j <= n_alpha - 1 - j
-    cols = [j for j in range(n_alpha) if not use_symmetry or j <= n_alpha - 1 - j]
+    src = sources if use_symmetry else np.arange(n_alpha)
+    cols = [j for j in range(n_alpha) if src[j] == j]
     tasks = [(float(A[i]), float(AL[j]), preset, dict(params or {}), res, D, convention, volume_mode)
              for i in range(n_a) for j in cols]
     keys = [(i, j) for i in range(n_a) for j in cols]
@@ -162,11 +162,9 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
             if (i, j) in out:
                 evaluations.append(out[(i, j)])
             else:
-                src = out[(i, n_alpha - 1 - j)]
-                from .evaluate import design_cache_key
                 key = design_cache_key(make_model(float(A[i]), float(AL[j]), preset=preset, params=params),
                                        res, D, convention, volume_mode)
-                evaluations.append(_mirror(src, float(AL[j]), key))
+                evaluations.append(_mirror(out[(i, int(src[j]))], float(AL[j]), key))
                 mirrored[i, j] = True
     V = np.array([e.volume for e in evaluations]).reshape(n_a, n_alpha)
     G = np.array([np.nan if e.gamma_pt is None else e.gamma_pt for e in evaluations]).reshape(n_a, n_alpha)
