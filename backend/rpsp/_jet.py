@@ -63,9 +63,6 @@ class Jet:
         full = (Ellipsis,) + idx
         return self.lin(lambda x: x[full])
 
-    def vel(self):
-        return self.c1
-
     def acc(self):
         return None if self.c2 is None else 2.0 * self.c2
 
@@ -133,11 +130,6 @@ class Jet:
         return Jet(s0, s1, s2, self.order), Jet(k0, k1, k2, self.order)
 
 
-def dot(a: Jet, b: Jet) -> Jet:
-    """Dot product over the last axis (vectors of length 3)."""
-    return (a * b).lin(lambda x: x.sum(axis=-1))
-
-
 def cross(a: Jet, b: Jet) -> Jet:
     """Cross product over the last axis."""
     a0, a1, a2 = a[0], a[1], a[2]
@@ -149,7 +141,7 @@ def stack(parts: list[Jet], axis: int = -1) -> Jet:
     """Stack jets along a new trailing axis (coefficients must broadcast to a common shape)."""
     order = min(p.order for p in parts)
 
-    def _st(coefs, ref_shape):
+    def _st(coefs):
         if all(c is None for c in coefs):
             return None
         shape = np.broadcast_shapes(*[c.shape for c in coefs if c is not None])
@@ -157,8 +149,8 @@ def stack(parts: list[Jet], axis: int = -1) -> Jet:
                         axis=axis)
 
     c0 = np.stack(np.broadcast_arrays(*[p.c0 for p in parts]), axis=axis)
-    c1 = _st([p.c1 for p in parts], c0.shape) if order >= 1 else None
-    c2 = _st([p.c2 for p in parts], c0.shape) if order >= 2 else None
+    c1 = _st([p.c1 for p in parts]) if order >= 1 else None
+    c2 = _st([p.c2 for p in parts]) if order >= 2 else None
     return Jet(c0, c1, c2, order)
 
 

@@ -117,12 +117,6 @@ class Jacobians:
     det_fwd: np.ndarray    # (N,) det J_fwd (sign changes mark type-II singularities)
 
 
-def twist_to_euler_rates(q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """q̇ = [ḣ, E⁻¹·ω] for twists ν (N, 4)."""
-    E = euler_rate_matrix(q[:, 1:4])
-    return np.concatenate([nu[:, :1], np.linalg.solve(E, nu[:, 1:4, None])[..., 0]], axis=1)
-
-
 def euler_rates_to_twist(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """ν = [ḣ, E·φ̇] for Euler rates q̇ (N, 4)."""
     E = euler_rate_matrix(q[:, 1:4])
@@ -254,9 +248,6 @@ class Constraints:
 
     def names(self, i: int) -> list[str]:
         return [n for n, v in zip(self.names_all, self.violated[i]) if v]
-
-    def all_names(self) -> list[list[str]]:
-        return [self.names(i) for i in range(self.violated.shape[0])]
 
 
 def evaluate_constraints(model: Model, q, kin: Kinematics | None = None, with_kci: bool = True) -> Constraints:

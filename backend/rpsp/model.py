@@ -206,12 +206,15 @@ class Model:
         return {k: v for k, v in mine.items() if k not in ("a", "alpha", "preset") and v != base[k]}
 
     def cache_key(self) -> str:
-        """Stable hash of every parameter and the model version (independent of the preset's name)."""
+        """Stable hash of every parameter and the model version (independent of the preset's name).
+
+        Exact, not rounded: JSON writes each float as its shortest round-tripping repr, so two models share
+        a key only when every parameter is the same double (a = 0.7 + 0.1 and a = 0.8 give two keys), and a
+        cached result is always the one these very parameters produce."""
         d = self.to_dict()
         d.pop("preset")
         payload = json.dumps({"v": MODEL_VERSION, "p": d}, sort_keys=True, separators=(",", ":"),
                              default=lambda x: float(x))
-        # repr-round floats so 0.1+0.2 style noise in a client's JSON still hits the same key
         return hashlib.sha256(payload.encode()).hexdigest()[:32]
 
     def with_params(self, **params: Any) -> "Model":

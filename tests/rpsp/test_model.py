@@ -1,5 +1,6 @@
 """Parameters, presets and validation of rpsp.model."""
 
+import json
 import math
 
 import numpy as np
@@ -82,6 +83,21 @@ def test_cache_key_stable_and_sensitive():
     assert a.cache_key() != make_model(0.83, 0.46, params={"m_sc": 15}).cache_key()
     # the paper preset with kci_min overridden to 0.05 is the same machine as default
     assert a.cache_key() == make_model(0.83, 0.46, preset="paper", params={"kci_min": 0.05}).cache_key()
+
+
+def test_cache_key_is_exact_not_rounded():
+    """Floats enter the key unrounded: a one-ulp change is another key (another model's numbers), while
+    equal doubles however written (int, float, numpy scalar, a JSON round trip) are one key."""
+    a = make_model(0.8, 0.46)
+    assert 0.7 + 0.1 != 0.8
+    assert make_model(0.7 + 0.1, 0.46).cache_key() != a.cache_key()
+    assert make_model(0.83, 0.46, params={"m_sc": math.nextafter(15.0, 16.0)}).cache_key() \
+        != make_model(0.83, 0.46, params={"m_sc": 15.0}).cache_key()
+    assert make_model(0.83, 0.46, params={"m_sc": 15}).cache_key() \
+        == make_model(0.83, 0.46, params={"m_sc": np.float64(15.0)}).cache_key()
+    d = json.loads(json.dumps(a.to_dict()))
+    again = make_model(d.pop("a"), d.pop("alpha"), preset=d.pop("preset"), params=d)
+    assert again.cache_key() == a.cache_key()
 
 
 def test_overrides_and_with_params():

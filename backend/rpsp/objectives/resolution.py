@@ -27,10 +27,6 @@ class Resolution:
     def to_dict(self) -> dict[str, int]:
         return {"n_h": self.n_h, "n_phi": self.n_phi}
 
-    @property
-    def nominal_points(self) -> int:
-        return self.n_h * self.n_phi ** 3
-
 
 #: Presets chosen from the convergence study (benchmarks/convergence_table.py, docs/objectives.md; reference:
 #: the mean of the 48×64, 48×72 and 56×80 grids): ``standard`` is within 0.93 % of it in V_T and Γ_pt for

@@ -233,11 +233,6 @@ def _probe_axes(box, stride: int, offset: int) -> tuple[np.ndarray, ...]:
     return tuple(axes)
 
 
-def _probe_indices(box, stride: int, offset: int) -> np.ndarray:
-    grids = np.meshgrid(*_probe_axes(box, stride, offset), indexing="ij")
-    return np.stack([g.reshape(-1) for g in grids], axis=1)
-
-
 @dataclass
 class Workspace:
     """The feasible set of one design on one lattice."""
