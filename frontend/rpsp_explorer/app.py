@@ -1,121 +1,22 @@
 """The viser explorer's server: ``run(api_url, host, port)`` (blocking) and ``build_server`` for tests.
 
 State shared by every browser (the API client, a cache of evaluations, the jobs started from any page) lives
-in :class:`Shared`; everything a user touches (panels, scene, selected design, pose, motion) is per browser,
-in a :class:`~rpsp_explorer.session.Session` built in ``@server.on_client_connect``.
+in :class:`~rpsp_explorer.shared.Shared`; everything a user touches (panels, scene, selected design, pose,
+motion) is per browser, in a :class:`~rpsp_explorer.session.Session` built in ``@server.on_client_connect``
+and closed (its executor shut down) in ``@server.on_client_disconnect``.
 """
 
 from __future__ import annotations
 
 import os
-import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import viser
 
-from .client import ApiClient, ApiError
+from .client import ApiClient
 from .session import Session
-
-TERMINAL = ("succeeded", "failed", "cancelled")
-
-
-class Shared:
-    """What all browsers of one explorer share: the API client, evaluations and the jobs list."""
-
-    def __init__(self, api: ApiClient, server: viser.ViserServer):
-        self.api, self.server = api, server
-        self.lock = threading.Lock()
-        self._evals: dict[str, dict] = {}
-        self._results: dict[str, dict] = {}
-        #: job id -> {id, kind, algorithm, label, spec, status, order}
-        self.jobs: dict[str, dict] = {}
-
-    # ---- evaluations (the API caches too; this saves the round trip for Table I on every connect) -------
-    def evaluate(self, design: dict, resolution: Any) -> dict:
-        key = repr((sorted(design.items(), key=lambda kv: kv[0]), resolution))
-        with self.lock:
-            hit = self._evals.get(key)
-        if hit is not None:
-            return hit
-        ev = self.api.evaluate(design, resolution)
-        with self.lock:
-            self._evals[key] = ev
-        return ev
-
-    # ---- jobs ------------------------------------------------------------------------------------------
-    def _label(self, job: dict) -> str:
-        spec = job.get("spec") or {}
-        what = job.get("algorithm") or spec.get("algorithm") or ""
-        if job.get("kind") == "sweep" and spec:
-            what = f"{spec.get('n_a')}x{spec.get('n_alpha')}"
-        return f"{job['kind']} {what} [{job['id'][:8]}]".replace("  ", " ")
-
-    def register_job(self, job_id: str, spec: dict, status: str = "queued") -> None:
-        with self.lock:
-            if job_id not in self.jobs:
-                job = {"id": job_id, "kind": spec.get("kind"), "algorithm": spec.get("algorithm"), "spec": spec,
-                       "status": status, "order": time.time()}
-                job["label"] = self._label(job)
-                self.jobs[job_id] = job
-
-    def mark_finished(self, job_id: str, status: dict) -> None:
-        with self.lock:
-            if job_id in self.jobs:
-                self.jobs[job_id]["status"] = status.get("status")
-
-    def discover_jobs(self) -> None:
-        """Add the jobs the API lists (if it lists them), e.g. ones started from the CLI."""
-        try:
-            listed = self.api.list_jobs()
-        except ApiError:
-            listed = None
-        for j in listed or []:
-            if not isinstance(j, dict) or "id" not in j or j.get("kind") not in ("optimize", "sweep"):
-                continue
-            self.register_job(j["id"], {"kind": j.get("kind"), "algorithm": j.get("algorithm")},
-                              status=j.get("status", "queued"))
-            with self.lock:
-                self.jobs[j["id"]]["status"] = j.get("status", self.jobs[j["id"]]["status"])
-                if j.get("created_at"):
-                    self.jobs[j["id"]]["order"] = str(j["created_at"])
-
-    def finished_jobs(self) -> list[dict]:
-        """Succeeded optimise/sweep jobs, oldest first (refreshing the status of unfinished ones)."""
-        with self.lock:
-            pending = [j["id"] for j in self.jobs.values() if j["status"] not in TERMINAL]
-        for jid in pending:
-            try:
-                st = self.api.job(jid)
-                self.mark_finished(jid, st)
-            except ApiError:
-                pass
-        with self.lock:
-            done = [j for j in self.jobs.values() if j["status"] == "succeeded" and j["kind"] in ("optimize", "sweep")]
-        return sorted(done, key=lambda j: str(j["order"]))
-
-    def job_info(self, job_id: str) -> dict:
-        with self.lock:
-            return dict(self.jobs.get(job_id, {}))
-
-    def result(self, job_id: str) -> dict:
-        with self.lock:
-            hit = self._results.get(job_id)
-        if hit is None:
-            hit = self.api.job_result(job_id)
-            with self.lock:
-                self._results[job_id] = hit
-        return hit
-
-    def latest_sweep_front(self) -> list[dict] | None:
-        sweeps = [j for j in self.finished_jobs() if j["kind"] == "sweep"]
-        if not sweeps:
-            return None
-        try:
-            return [p for p in self.result(sweeps[-1]["id"]).get("pareto", []) if p.get("inv_volume") is not None]
-        except ApiError:
-            return None
+from .shared import Shared
 
 
 @dataclass
