@@ -108,15 +108,10 @@ class ApiClient:
     def evaluate(self, design_: dict, resolution: str | dict = "coarse") -> dict:
         return self._request("POST", "/api/v1/designs/evaluate", {"design": design_, "resolution": resolution})
 
-    def workspace_slice(self, design_: dict, h: float, n_phi: int) -> dict | None:
-        """The API's workspace slice at heave ``h`` if it offers one (``None`` on 404/405: not available)."""
-        try:
-            return self._request("POST", "/api/v1/designs/workspace",
-                                 {"design": design_, "h": float(h), "n_phi": int(n_phi)})
-        except ApiError as exc:
-            if exc.status in (404, 405):
-                return None
-            raise
+    def workspace_slice(self, design_: dict, h: float, n_phi: int) -> dict:
+        """Feasible orientations at heave ``h`` (m) with their λ_pt, ``n_phi`` cells per angle."""
+        return self._request("POST", "/api/v1/designs/workspace",
+                             {"design": design_, "h": float(h), "n_phi": int(n_phi)})
 
     def submit_job(self, spec: dict) -> dict:
         """POST /api/v1/jobs → ``{id, status_url, ...}``."""
