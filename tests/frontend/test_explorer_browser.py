@@ -10,12 +10,15 @@ from __future__ import annotations
 import io
 import math
 import re
+import threading
 import time
 
 import httpx
 import numpy as np
 import pytest
 from PIL import Image
+
+from rpsp_explorer.panels.pose import bad_legs
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
 
@@ -66,6 +69,7 @@ def parse_pose(text: str) -> tuple[list[float], list[float], float | None]:
 
 
 def session(explorer):
+    """The page's explorer session (the latest connected): ``.state`` holds its selection, ``.panels`` its tabs."""
     assert len(explorer.sessions) >= 1
     return list(explorer.sessions.values())[-1]
 
@@ -171,14 +175,14 @@ def test_h_slider_updates_strokes_to_the_endpoint_values(page, explorer, api_url
     page.wait_for_function(
         "t => [...document.querySelectorAll('div')].some(d => d.innerText && d.innerText.startsWith('pose q = [' + t))",
         arg=f"{target:.3f}", timeout=15_000)
-    lat = session(explorer).timings["pose_latency_s"]
+    lat = session(explorer).state.timings["pose_latency_s"]
     print(f"[measure] server side: API call + scene update per pose, median {np.median(lat) * 1000:.0f} ms "
           f"over {len(lat)} updates")
     q, strokes, kci = parse_pose(pose_panel(page))
     assert abs(q[0] - target) < 1e-9 and strokes != s0
     s = session(explorer)
     resp = httpx.post(f"{api_url}/api/v1/kinematics/inverse",
-                      json={"design": s.design(), "poses": [q]}, timeout=30).json()
+                      json={"design": s.state.design(), "poses": [q]}, timeout=30).json()
     np.testing.assert_allclose(strokes, resp["strokes"][0], atol=6e-5)
     assert kci == pytest.approx(resp["kci"][0], abs=6e-5)
     page.screenshot(path=str(shots_dir / "02_h_slider.png"))
@@ -196,7 +200,8 @@ def test_infeasible_pose_turns_legs_red_and_names_the_constraint(page, explorer,
     page.screenshot(path=str(shots_dir / "03_infeasible.png"))
     red_after = red_pixels(img)
     assert red_after > red_before + 300, (red_before, red_after)
-    assert all(session(explorer).bad_legs(session(explorer).last_ik))
+    st = session(explorer).state
+    assert all(bad_legs(st.last_ik, st.model))
     page.get_by_role("button", name="Reset pose").click()
     page.wait_for_function("() => !document.body.innerText.includes('INFEASIBLE')", timeout=15_000)
 
@@ -215,23 +220,24 @@ def test_job_started_from_the_page_reaches_100_percent(page, explorer, shots_dir
     page.screenshot(path=str(shots_dir / "04_job_done.png"))
     # the front of the finished job is loaded into this session
     deadline = time.time() + 20
-    while time.time() < deadline and not session(explorer).front:
+    while time.time() < deadline and not session(explorer).state.front:
         time.sleep(0.2)
-    assert session(explorer).front, "the finished job's front was not loaded"
+    assert session(explorer).state.front, "the finished job's front was not loaded"
 
 
 def test_selecting_a_front_design_changes_the_manipulator(page, explorer, shots_dir):
     s = session(explorer)
+    st = s.state
     open_tab(page, "Design")
     before_img = canvas_pixels(page)
-    before = (s.a, s.alpha)
+    before = (st.a, st.alpha)
     page.get_by_role("combobox", name="Front design").click()
     opts = page.get_by_role("option", name=re.compile(r"^Table I mopso_2"))
     opts.first.click()
     deadline = time.time() + 15
-    while time.time() < deadline and (s.a, s.alpha) == before:
+    while time.time() < deadline and (st.a, st.alpha) == before:
         time.sleep(0.1)
-    assert (s.a, s.alpha) == (0.99, 0.70)
+    assert (st.a, st.alpha) == (0.99, 0.70)
     open_tab(page, "Pose")
     page.wait_for_function("() => document.body.innerText.includes('design a=0.990, α=0.700')", timeout=15_000)
     time.sleep(0.8)
@@ -243,11 +249,11 @@ def test_selecting_a_front_design_changes_the_manipulator(page, explorer, shots_
     open_tab(page, "Design")
     page.get_by_role("combobox", name="Front design").click()
     page.get_by_role("option", name=re.compile(r"^#1:")).first.click()
-    p0 = s.front[0]
+    p0 = st.front[0]
     deadline = time.time() + 15
-    while time.time() < deadline and (s.a, s.alpha) != (p0["a"], p0["alpha"]):
+    while time.time() < deadline and (st.a, st.alpha) != (p0["a"], p0["alpha"]):
         time.sleep(0.1)
-    assert (s.a, s.alpha) == (p0["a"], p0["alpha"])
+    assert (st.a, st.alpha) == (p0["a"], p0["alpha"])
 
 
 def _project(cam, p, w, h):
@@ -266,14 +272,15 @@ def _project(cam, p, w, h):
 
 def test_clicking_a_sphere_of_the_3d_front_selects_that_design(page, explorer, shots_dir):
     s = session(explorer)
-    if len(s.front) < 1:
+    st = s.state
+    if len(st.front) < 1:
         pytest.skip("no front")
     # pick a front point different from the selected design
-    k = next((i for i, p in enumerate(s.front) if (p["a"], p["alpha"]) != (s.a, s.alpha)), None)
+    k = next((i for i, p in enumerate(st.front) if (p["a"], p["alpha"]) != (st.a, st.alpha)), None)
     if k is None:
         s.set_design(0.99, 0.70)
         k = 0
-    target = s.front[k]
+    target = st.front[k]
     from rpsp_explorer.session import CAMERA, CAMERA_FOV
     cam = s.client.camera
     cam.position, cam.look_at, cam.up_direction = CAMERA
@@ -284,10 +291,22 @@ def test_clicking_a_sphere_of_the_3d_front_selects_that_design(page, explorer, s
     x, y = _project(s.client.camera, pos, box["width"], box["height"])
     page.mouse.click(box["x"] + x, box["y"] + y)
     deadline = time.time() + 10
-    while time.time() < deadline and (s.a, s.alpha) != (target["a"], target["alpha"]):
+    while time.time() < deadline and (st.a, st.alpha) != (target["a"], target["alpha"]):
         time.sleep(0.1)
     page.screenshot(path=str(shots_dir / "06_front_click.png"))
-    assert (s.a, s.alpha) == (target["a"], target["alpha"]), "clicking the front sphere did not select it"
+    assert (st.a, st.alpha) == (target["a"], target["alpha"]), "clicking the front sphere did not select it"
+
+
+def test_a_failing_click_shows_its_error(page, explorer):
+    """Work behind a click runs on the session's executor: its exception reaches the page."""
+    open_tab(page, "Motion")
+    page.get_by_role("combobox", name="Trajectory").click()
+    page.get_by_role("option", name="uploaded CSV").click()
+    page.get_by_role("button", name="Load motion").click()  # nothing uploaded
+    page.get_by_text("Error: ValueError: no CSV uploaded yet").first.wait_for(timeout=15_000)
+    assert session(explorer).state.motion is None
+    page.get_by_role("combobox", name="Trajectory").click()
+    page.get_by_role("option", name="paper (eq. 98)").click()
 
 
 def test_motion_loads_forces_and_plays(page, explorer, shots_dir):
@@ -295,17 +314,18 @@ def test_motion_loads_forces_and_plays(page, explorer, shots_dir):
     page.get_by_role("button", name="Load motion").click()
     page.get_by_text(re.compile(r"samples over")).first.wait_for(timeout=60_000)
     s = session(explorer)
-    assert s.motion is not None and len(s.motion["t"]) == 120
+    assert s.state.motion is not None and len(s.state.motion["t"]) == 120
     page.get_by_role("button", name="Play").click()
     time.sleep(1.5)
     page.get_by_role("button", name="Pause").click()
-    assert float(s.sl_t.value) > 0
+    assert float(s.panels.motion.sl_t.value) > 0
     page.screenshot(path=str(shots_dir / "07_motion.png"))
     assert page.console_errors == [], page.console_errors
 
 
 def test_sweep_overlay_workspace_slice_and_compare(page, explorer, shots_dir):
     s = session(explorer)
+    st = s.state
     open_tab(page, "Jobs")
     page.get_by_role("combobox", name="Algorithm").click()
     page.get_by_role("option", name="sweep").click()
@@ -316,9 +336,9 @@ def test_sweep_overlay_workspace_slice_and_compare(page, explorer, shots_dir):
         inp.press("Enter")
     run_job_and_wait(page)
     deadline = time.time() + 20
-    while time.time() < deadline and not (s.sweep_front and "sweep" in s.front_title):
+    while time.time() < deadline and not (st.sweep_front and "sweep" in st.front_title):
         time.sleep(0.2)
-    assert s.sweep_front, f"the sweep's exact front was not loaded ({s.front_title})"
+    assert st.sweep_front, f"the sweep's exact front was not loaded ({st.front_title})"
 
     open_tab(page, "Workspace")
     page.get_by_label("Grid per angle", exact=True).fill("7")
@@ -332,7 +352,39 @@ def test_sweep_overlay_workspace_slice_and_compare(page, explorer, shots_dir):
     page.get_by_role("option", name=re.compile(r"^Table I mogeo_2")).first.click()
     page.get_by_role("button", name="Compare", exact=True).click()
     page.get_by_text("compared (magenta)").first.wait_for(timeout=60_000)
-    assert s.compare_eval is not None and (s.compare_eval["a"], s.compare_eval["alpha"]) == (0.96, 0.69)
+    assert st.compare_eval is not None and (st.compare_eval["a"], st.compare_eval["alpha"]) == (0.96, 0.69)
     assert s.front3d.marks["compare"].visible
     page.screenshot(path=str(shots_dir / "08_compare.png"))
     assert page.console_errors == [], page.console_errors
+
+
+def test_a_closed_page_shuts_its_session_down(browser, explorer):
+    """A second page gets its own session; closing it closes that session: its executor refuses work and
+    none of its threads (pose, timer, executor workers) survives. The first page's session is untouched."""
+    first = session(explorer)
+    before = set(explorer.sessions)
+    ctx = browser.new_context(viewport={"width": 1000, "height": 700})
+    pg = ctx.new_page()
+    pg.goto(explorer.url)
+    deadline = time.time() + 30
+    while time.time() < deadline and not set(explorer.sessions) - before:
+        time.sleep(0.1)
+    (cid,) = set(explorer.sessions) - before
+    s = explorer.sessions[cid]
+    assert s is not first and s.state is not first.state and s.state.executor is not first.state.executor
+    pg.get_by_text("API ").first.wait_for(timeout=60_000)  # its start-up ran on its own executor
+    ctx.close()
+    deadline = time.time() + 15
+    while time.time() < deadline and cid in explorer.sessions:
+        time.sleep(0.1)
+    assert cid not in explorer.sessions and s.state.closed
+    assert s.state.run(lambda: None) is None
+    with pytest.raises(RuntimeError, match="after shutdown"):
+        s.state.executor.submit(lambda: None)
+    mine = re.compile(rf"^explorer-{re.escape(s.state.name)}([_-]|$)")
+    deadline = time.time() + 15
+    while time.time() < deadline and any(mine.match(t.name) for t in threading.enumerate()):
+        time.sleep(0.1)
+    assert not [t.name for t in threading.enumerate() if mine.match(t.name)]
+    assert session(explorer) is first and not first.state.closed
+    assert first.state.run(lambda: 1).result(timeout=10) == 1

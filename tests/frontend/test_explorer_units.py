@@ -1,4 +1,5 @@
-"""Unit-level pieces of the explorer: the HTTP client's errors, CSV parsing, drawing placement, leg colouring."""
+"""Unit-level pieces of the explorer: the HTTP client's errors, CSV parsing, drawing placement, leg colouring
+(the session's state and executor: test_explorer_state.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import viser.transforms as vtf
 
 from rpsp_explorer.client import ApiClient, ApiError
 from rpsp_explorer.drawing import rotation_z_to, segment
-from rpsp_explorer.session import Session, parse_csv
+from rpsp_explorer.panels.motion import parse_csv
+from rpsp_explorer.panels.pose import bad_legs
 
 
 def mock_client(handler) -> ApiClient:
@@ -34,10 +36,12 @@ def test_client_unreachable_api_is_a_clear_error():
         c.health()
 
 
-def test_client_optional_endpoints_return_none_on_404():
+def test_client_optional_job_list_is_none_on_404_and_other_404s_are_errors():
     c = mock_client(lambda req: httpx.Response(404, json={"detail": "Not Found"}))
     assert c.list_jobs() is None
-    assert c.workspace_slice({"a": 0.8, "alpha": 0.5}, 1.9, 5) is None
+    with pytest.raises(ApiError, match="HTTP 404") as exc:
+        c.workspace_slice({"a": 0.8, "alpha": 0.5}, 1.9, 5)  # the API has the endpoint: no fallback
+    assert exc.value.status == 404 and "/api/v1/designs/workspace" in str(exc.value)
     with pytest.raises(ApiError, match="HTTP 404"):
         c.job("nope")
 
@@ -52,8 +56,10 @@ def test_client_sends_the_documented_bodies():
     c.inverse_kinematics({"a": 0.8, "alpha": 0.5}, [[1.9, 0, 0, 0.78]])
     c.inverse_dynamics({"a": 0.8, "alpha": 0.5}, {"kind": "paper"}, 50)
     c.cancel_job("j1")
+    c.workspace_slice({"a": 0.8, "alpha": 0.5}, 1.9, 9)
     assert [s[:2] for s in seen] == [("POST", "/api/v1/kinematics/inverse"), ("POST", "/api/v1/dynamics/inverse"),
-                                     ("DELETE", "/api/v1/jobs/j1")]
+                                     ("DELETE", "/api/v1/jobs/j1"), ("POST", "/api/v1/designs/workspace")]
+    assert b'"h":1.9,"n_phi":9' in seen[3][2].replace(b" ", b"")
     assert b'"poses":[[1.9,0.0,0.0,0.78]]' in seen[0][2].replace(b" ", b"")
 
 
@@ -83,13 +89,13 @@ def test_bad_legs_from_api_numbers():
     class M:
         s_min, s_max, b_min, b_max = 1.8, 2.2, 0.0, 1.1
     ok = {"strokes": [2.0] * 4, "slider_offsets": [0.9] * 4, "feasible": True}
-    assert Session.bad_legs(None, ok, M) == [False] * 4
+    assert bad_legs(ok, M) == [False] * 4
     one = dict(ok, strokes=[2.0, 2.3, 2.0, 2.0], feasible=False)
-    assert Session.bad_legs(None, one, M) == [False, True, False, False]
+    assert bad_legs(one, M) == [False, True, False, False]
     undefined = dict(ok, slider_offsets=[0.9, None, 0.9, 0.9], feasible=False)
-    assert Session.bad_legs(None, undefined, M)[1]
+    assert bad_legs(undefined, M)[1]
     tilt = dict(ok, feasible=False)  # a pose-wide violation: all four
-    assert Session.bad_legs(None, tilt, M) == [True] * 4
+    assert bad_legs(tilt, M) == [True] * 4
 
 
 class socket_free:
