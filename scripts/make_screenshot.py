@@ -69,9 +69,9 @@ def main() -> int:
             page.goto(handle.url)
             page.get_by_text("API ").first.wait_for(timeout=60_000)
             deadline = time.time() + 60
-            while time.time() < deadline and not (handle.sessions and list(handle.sessions.values())[0].front):
+            while time.time() < deadline and not (handle.sessions and list(handle.sessions.values())[0].state.front):
                 time.sleep(0.3)
-            s = list(handle.sessions.values())[0]
+            s = list(handle.sessions.values())[0].state
             if s.front:  # select a mid-front design
                 page.get_by_role("combobox", name="Front design").click()
                 k = len(s.front) // 2 + 1
