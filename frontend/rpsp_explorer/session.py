@@ -19,7 +19,7 @@ import viser
 from .drawing import FrontPlot3D, ManipulatorView, WorkspaceCloud, model_for
 from .panels import ComparePanel, DesignPanel, FrontPanel, JobsPanel, MotionPanel, PosePanel, WorkspacePanel
 from .panels.pose import draw_manipulator
-from .state import SessionState
+from .state import SessionState, log
 
 if TYPE_CHECKING:  # pragma: no cover
     from .shared import Shared
@@ -142,8 +142,8 @@ class Session:
         self.md_status.content = f"**Error:** {msg}"
         try:
             self.client.add_notification("Error", msg[:300], color="red", auto_close_seconds=6.0)
-        except Exception:  # noqa: BLE001 - notifications are cosmetic
-            pass
+        except Exception:  # noqa: BLE001 - notifications are cosmetic (the status line has the message)
+            log.debug("%s: no notification shown", self.state.name, exc_info=True)
 
     def status(self, msg: str) -> None:
         if not self.state.closed:
