@@ -81,11 +81,12 @@ def coverage(A, B) -> float:
     return float(covered.mean())
 
 
-def eta(value, reference):
-    """Relative error |value - reference| / |reference| (paper eq. 97). Works elementwise on arrays."""
+def eta(value, reference) -> np.ndarray:
+    """Relative error |value - reference| / |reference| (paper eq. 97), elementwise over the broadcast inputs.
+
+    Always an array, of the broadcast shape: 0-d for two numbers (``float(eta(v, r))`` gives the number)."""
     value = np.asarray(value, dtype=float)
     reference = np.asarray(reference, dtype=float)
     if np.any(reference == 0):
         raise ValueError("reference must be non-zero")
-    out = np.abs(value - reference) / np.abs(reference)
-    return float(out) if out.ndim == 0 else out
+    return np.asarray(np.abs(value - reference) / np.abs(reference))

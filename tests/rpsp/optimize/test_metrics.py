@@ -40,6 +40,11 @@ def test_eta():
     assert eta(1.1, 1.0) == pytest.approx(0.1)
     assert eta(0.9, 1.0) == pytest.approx(0.1)
     np.testing.assert_allclose(eta([2.0, 3.0], [1.0, 2.0]), [1.0, 0.5])
+    # one return type: an array of the broadcast shape, 0-d for two numbers
+    for v, r, shape in [(1.1, 1.0, ()), ([2.0, 3.0], [1.0, 2.0], (2,)), ([[2.0], [4.0]], 2.0, (2, 1))]:
+        out = eta(v, r)
+        assert type(out) is np.ndarray and out.shape == shape
+    assert float(eta(3.0, 2.0)) == 0.5
     with pytest.raises(ValueError, match="reference"):
         eta(1.0, 0.0)
 
