@@ -130,13 +130,6 @@ class Jet:
         return Jet(s0, s1, s2, self.order), Jet(k0, k1, k2, self.order)
 
 
-def cross(a: Jet, b: Jet) -> Jet:
-    """Cross product over the last axis."""
-    a0, a1, a2 = a[0], a[1], a[2]
-    b0, b1, b2 = b[0], b[1], b[2]
-    return stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
 def stack(parts: list[Jet], axis: int = -1) -> Jet:
     """Stack jets along a new trailing axis (coefficients must broadcast to a common shape)."""
     order = min(p.order for p in parts)
@@ -162,8 +155,8 @@ CHUNK = 2048
 def chunked(fn, n: int, *arrays, chunk: int = CHUNK):
     """Run ``fn(*[a[i:j] for a in arrays])`` over blocks of the leading axis and concatenate the results.
 
-    ``fn`` returns an array, a tuple of arrays or a dataclass of arrays (fields that are not arrays with a
-    leading axis of the block's length are taken from the first block).
+    ``fn`` returns an array, a tuple of arrays or a dataclass of arrays; tuples and dataclasses may nest
+    (fields that are not arrays with a leading axis of the block's length are taken from the first block).
     """
     import dataclasses
 
@@ -177,13 +170,19 @@ def chunked(fn, n: int, *arrays, chunk: int = CHUNK):
         v0 = vals[0]
         if isinstance(v0, np.ndarray) and v0.ndim and v0.shape[0] == m:
             return np.concatenate(vals, axis=0)
+        if isinstance(v0, tuple) or (dataclasses.is_dataclass(v0) and not isinstance(v0, type)):
+            return join(vals)
         return v0
+
+    def join(vals):
+        v0 = vals[0]
+        if isinstance(v0, tuple):
+            return tuple(cat([p[k] for p in vals]) for k in range(len(v0)))
+        return dataclasses.replace(v0, **{f.name: cat([getattr(p, f.name) for p in vals])
+                                          for f in dataclasses.fields(v0) if f.init})
 
     if isinstance(first, np.ndarray):
         return np.concatenate(parts, axis=0)
-    if isinstance(first, tuple):
-        return tuple(cat([p[k] for p in parts]) for k in range(len(first)))
-    if dataclasses.is_dataclass(first):
-        return dataclasses.replace(first, **{f.name: cat([getattr(p, f.name) for p in parts])
-                                             for f in dataclasses.fields(first) if f.init})
+    if isinstance(first, tuple) or dataclasses.is_dataclass(first):
+        return join(parts)
     raise TypeError(f"chunked: cannot concatenate {type(first)}")

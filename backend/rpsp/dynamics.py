@@ -10,6 +10,10 @@ motion and actuator forces"; tested against finite differences of the Lagrangian
 
 Inertias are about each body's own mass centre, rotated from the local frame to the base frame (not shifted
 to O: eqs. 40, 41, 50, 55 double count). Actuator forces by virtual work: F = J_s^{-T}·Q with J_s = ∂s/∂q.
+
+Inverse dynamics computes its per-call data once (:class:`MotionData` from :func:`motion_data`: the dynamics
+terms, the Jacobians with KCI and, on the numpy path, the kinematics of one geometry pass) and reads forces,
+singularities and constraints from it.
 """
 
 from __future__ import annotations
@@ -25,8 +29,8 @@ from scipy.optimize import brentq
 
 from . import _fast
 from ._jet import Jet, chunked
-from .kinematics import (CONSTRAINT_NAMES, DET_FWD_NOISE, as_poses, det_fwd_relative, evaluate_constraints,
-                         jacobians, relative_det_fwd)
+from .kinematics import (CONSTRAINT_NAMES, DET_FWD_NOISE, PoseData, as_poses, det_fwd_relative,
+                         evaluate_constraints, jacobians, pose_data_from_geometry, relative_det_fwd)
 from .trajectory import MAX_SAMPLES, Trajectory, check_times
 from .geometry import (Geometry, angular_velocity_acceleration, geometry, leg_angular, pose_jets_euler,
                        pose_jets_twist)
@@ -165,24 +169,41 @@ def dynamics_terms(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     this numpy path, ``backend="numpy"``, to 1e-12); both assemble the same Kane equations.
     """
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
-    if backend not in ("auto", "numpy", "numba"):
-        raise ValueError(f"backend: must be 'auto', 'numpy' or 'numba', got {backend!r}")
-    if backend == "numba" and not _fast.HAVE_NUMBA:
-        raise ValueError("backend: numba is not installed")
-    if backend != "numpy" and _fast.HAVE_NUMBA:
+    if _compiled(backend):
         M, Q, G, T, U, s, sd, J_s = _fast.dynamics_terms_fast(model, q, qd, qdd)
         coriolis = Q - np.einsum("nkl,nl->nk", M, qdd) - G
         return DynamicsTerms(M=M, Q=Q, gravity=G, coriolis=coriolis, J_s=J_s, T=T, U=U, s=s, sd=sd)
     return chunked(lambda a, b, c: _dynamics_terms(model, a, b, c), q.shape[0], q, qd, qdd)
 
 
+def _compiled(backend: str) -> bool:
+    """Whether ``backend`` ("auto", "numpy" or "numba") runs the compiled kernels (ValueError otherwise)."""
+    if backend not in ("auto", "numpy", "numba"):
+        raise ValueError(f"backend: must be 'auto', 'numpy' or 'numba', got {backend!r}")
+    if backend == "numba" and not _fast.HAVE_NUMBA:
+        raise ValueError("backend: numba is not installed")
+    return backend != "numpy" and _fast.HAVE_NUMBA
+
+
 def _dynamics_terms(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> DynamicsTerms:
+    return _kane(model, q, qdd, *_motion_states(model, q, qd, qdd))
+
+
+def _motion_states(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+                   ) -> tuple[list[BodyState], list[Rotor], Geometry]:
+    """:func:`body_states` along curve 0 = the motion (q̇, q̈) and curves 1..4 = the unit Euler-coordinate
+    rates (the Jacobian columns): the dynamics' one pass of the jets through the geometry."""
     N = q.shape[0]
-    # curve 0: the actual motion; curves 1..4: unit Euler-coordinate rates (Jacobian columns)
     dirs = np.concatenate([qd[None], np.broadcast_to(np.eye(4)[:, None, :], (4, N, 4))], axis=0)
     acc = np.concatenate([qdd[None], np.zeros((4, N, 4))], axis=0)
     h, R = pose_jets_euler(q, dirs, acc)
-    bodies, rotors, g_geo = body_states(model, h, R)
+    return body_states(model, h, R)
+
+
+def _kane(model: Model, q: np.ndarray, qdd: np.ndarray, bodies: list[BodyState], rotors: list[Rotor],
+          g_geo: Geometry) -> DynamicsTerms:
+    """Kane's equations from the body motions of :func:`_motion_states`."""
+    N = q.shape[0]
     M = np.zeros((N, 4, 4))
     Q = np.zeros((N, 4))
     G = np.zeros((N, 4))
@@ -206,6 +227,39 @@ def _dynamics_terms(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
     sd = g_geo.s.c1[0]
     coriolis = Q - np.einsum("nkl,nl->nk", M, qdd) - G
     return DynamicsTerms(M=M, Q=Q, gravity=G, coriolis=coriolis, J_s=J_s, T=T, U=U, s=g_geo.s.c0, sd=sd)
+
+
+@dataclass
+class MotionData(PoseData):
+    """:class:`rpsp.kinematics.PoseData` of N states (q, q̇, q̈) plus their equations of motion: the
+    per-call data of inverse dynamics, read by :func:`actuator_forces` (``data.terms``),
+    :func:`rpsp.kinematics.jacobians` and :func:`rpsp.kinematics.evaluate_constraints` (``data=``)."""
+
+    terms: DynamicsTerms
+
+
+def motion_data(model: Model, q, qd, qdd, backend: str = "auto") -> MotionData:
+    """Dynamics terms, inverse kinematics and Jacobians with KCI at N states (q, q̇, q̈), each (N, 4).
+
+    The pose jets go through the geometry once. With ``backend="numpy"`` (or without numba) everything is
+    read from the dynamics' pass: its values are the kinematics, its coefficients along the unit Euler rates
+    J_s and so the Jacobians. The compiled backend runs the Kane kernel of :mod:`rpsp._fast` (as
+    :func:`dynamics_terms` does) and one first-order pass for the Jacobians; ``kin`` is then None and
+    :func:`rpsp.kinematics.evaluate_constraints` takes eqs. 96c-f from its compiled kernel (keeping the
+    kinematics would cost more than that kernel). The values equal those of the separate calls (tested).
+    """
+    q = as_poses(q)
+    qd, qdd = (np.asarray(x, dtype=float).reshape(q.shape) for x in (qd, qdd))
+    if _compiled(backend):
+        return MotionData(q=q, kin=None, jac=jacobians(model, q), terms=dynamics_terms(model, q, qd, qdd, backend))
+    return chunked(lambda a, b, c: _motion_data(model, a, b, c), q.shape[0], q, qd, qdd)
+
+
+def _motion_data(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> MotionData:
+    bodies, rotors, g = _motion_states(model, q, qd, qdd)
+    terms = _kane(model, q, qdd, bodies, rotors, g)
+    pd = pose_data_from_geometry(model, q, terms.J_s, g)
+    return MotionData(q=q, kin=pd.kin, jac=pd.jac, terms=terms)
 
 
 def mass_matrix(model: Model, q) -> np.ndarray:
@@ -381,13 +435,13 @@ def inverse_dynamics(model: Model, trajectory: Trajectory, n_samples: int = 1001
     t = check_times(t)
     q, qd, qdd = trajectory.evaluate(t)
     as_poses(q, "trajectory")
-    terms = dynamics_terms(model, q, qd, qdd)
+    data = motion_data(model, q, qd, qdd)
+    terms, jac = data.terms, data.jac
     F, sing = actuator_forces(terms)
     powers = F * terms.sd
     p_total = np.einsum("ni,ni->n", terms.Q, qd)
-    jac = jacobians(model, q)
     near = (jac.kci < NEAR_SINGULAR_KCI) | sing
-    cons = evaluate_constraints(model, q, with_kci=True)
+    cons = evaluate_constraints(model, q, with_kci=True, data=data)
     violations = {name: _intervals(t, cons.violated[:, j]) for j, name in enumerate(CONSTRAINT_NAMES)
                   if cons.violated[:, j].any()}
     times, stretches = _trajectory_singularities(model, trajectory, t, relative_det_fwd(jac.J_fwd, jac.det_fwd),

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jet import Jet, cross, stack
+from ._jet import Jet, stack
 from .model import Model
 
 K_AXIS = np.array([0.0, 0.0, 1.0])
@@ -184,4 +184,4 @@ def leg_angular(f: Jet) -> tuple[np.ndarray | None, np.ndarray | None]:
 
 __all__ = ["Geometry", "geometry", "rotation_matrix", "rotation_jet", "euler_rate_matrix", "hat", "vee",
            "leg_frames", "block_frames", "pose_jets_euler", "pose_jets_twist", "angular_velocity_acceleration",
-           "leg_angular", "cross"]
+           "leg_angular"]

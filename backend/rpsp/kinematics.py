@@ -2,6 +2,11 @@
 
 All functions accept ``q`` of shape ``(N, 4)`` (or ``(4,)``, treated as N = 1) with rows
 ``[h (m), φx, φy, φz (rad)]`` and return arrays with a leading N.
+
+:class:`PoseData` is the per-call data of a set of poses (Pinocchio's ``Data``): one pass of the pose jets
+through the geometry gives the inverse kinematics and the Jacobians with the KCI, which
+:func:`inverse_kinematics`, :func:`jacobians` and :func:`evaluate_constraints` then read (``data=``) instead
+of recomputing them.
 """
 
 from __future__ import annotations
@@ -90,8 +95,10 @@ def _kin_from_geometry(model: Model, q: np.ndarray, g: Geometry) -> Kinematics:
                       re=g.re.c0, defined=defined_i.all(axis=1))
 
 
-def inverse_kinematics(model: Model, q) -> Kinematics:
-    """Strokes, slider offsets, leg directions and points at N poses."""
+def inverse_kinematics(model: Model, q, data: "PoseData | None" = None) -> Kinematics:
+    """Strokes, slider offsets, leg directions and points at N poses (read from ``data`` when it holds them)."""
+    if data is not None and data.kin is not None:
+        return data.kin
     q = as_poses(q)
     return chunked(lambda qq: _inverse_kinematics(model, qq), q.shape[0], q, chunk=8192)
 
@@ -153,8 +160,11 @@ def stroke_jacobian(model: Model, q: np.ndarray) -> tuple[np.ndarray, Geometry]:
     return np.moveaxis(g.s.c1, 0, -1), g
 
 
-def jacobians(model: Model, q) -> Jacobians:
-    """J_inv, J_fwd (eq. 7), J_pm (eq. 10, twist form), J_s, J_s_twist, KCI and det J_fwd at N poses."""
+def jacobians(model: Model, q, data: "PoseData | None" = None) -> Jacobians:
+    """J_inv, J_fwd (eq. 7), J_pm (eq. 10, twist form), J_s, J_s_twist, KCI and det J_fwd at N poses (read
+    from ``data`` when given)."""
+    if data is not None:
+        return data.jac
     q = as_poses(q)
     return chunked(lambda qq: _jacobians(model, qq), q.shape[0], q)
 
@@ -212,6 +222,12 @@ def det_fwd_relative(model: Model, q: np.ndarray) -> np.ndarray:
 
 def _jacobians(model: Model, q: np.ndarray) -> Jacobians:
     J_s, g = stroke_jacobian(model, q)
+    return _jacobians_from_geometry(model, q, J_s, g)
+
+
+def _jacobians_from_geometry(model: Model, q: np.ndarray, J_s: np.ndarray, g: Geometry) -> Jacobians:
+    """:class:`Jacobians` from J_s = ∂s/∂q (N, 4, 4) and the positions of a geometry pass at the same poses
+    (the leg directions, P-joint axes and slider offsets: the jets' values)."""
     E = euler_rate_matrix(q[:, 1:4])
     J_s_twist = J_s @ _twist_map(E)
     e = model.e
@@ -238,6 +254,37 @@ def kci(model: Model, q) -> np.ndarray:
 
 
 @dataclass
+class PoseData:
+    """What one pass of the pose jets through the geometry gives at N poses (cf. Pinocchio's ``Data``).
+
+    Built once per call by :func:`pose_data` (or :func:`rpsp.dynamics.motion_data`, which adds the dynamics
+    terms of the same states); pass it as ``data=`` to :func:`inverse_kinematics`,
+    :func:`jacobians` and :func:`evaluate_constraints`, which then read it (no second geometry pass, the
+    KCI computed once).
+    """
+
+    q: np.ndarray            # (N, 4) the poses
+    kin: Kinematics | None   # the jets' values (None where compiled kernels stand in: see MotionData)
+    jac: Jacobians           # from their first-order coefficients along the Euler coordinates (KCI everywhere)
+
+
+def pose_data(model: Model, q) -> PoseData:
+    """:class:`PoseData` at N poses: one geometry pass of first-order jets along the Euler coordinates."""
+    q = as_poses(q)
+    return chunked(lambda qq: _pose_data(model, qq), q.shape[0], q)
+
+
+def _pose_data(model: Model, q: np.ndarray) -> PoseData:
+    return pose_data_from_geometry(model, q, *stroke_jacobian(model, q))
+
+
+def pose_data_from_geometry(model: Model, q: np.ndarray, J_s: np.ndarray, g: Geometry) -> PoseData:
+    """:class:`PoseData` from a geometry pass that has already run at poses q (N, 4), e.g. the dynamics' one:
+    its values ``g`` and J_s = ∂s/∂q (N, 4, 4) from its first-order coefficients."""
+    return PoseData(q=q, kin=_kin_from_geometry(model, q, g), jac=_jacobians_from_geometry(model, q, J_s, g))
+
+
+@dataclass
 class Constraints:
     feasible: np.ndarray     # (N,) bool
     violated: np.ndarray     # (N, K) bool, columns CONSTRAINT_NAMES
@@ -250,19 +297,26 @@ class Constraints:
         return [n for n, v in zip(self.names_all, self.violated[i]) if v]
 
 
-def evaluate_constraints(model: Model, q, kin: Kinematics | None = None, with_kci: bool = True) -> Constraints:
+def evaluate_constraints(model: Model, q, kin: Kinematics | None = None, with_kci: bool = True,
+                         data: PoseData | None = None) -> Constraints:
     """Evaluate eqs. 96c-g at N poses. KCI is computed only where every other constraint holds.
 
-    Without ``kin`` the compiled kernel of :mod:`rpsp._fast` evaluates eqs. 96c-f when numba is available
-    (tested equal to this numpy path, which runs when ``kin`` is given or numba is missing).
+    Without kinematics (``kin``, or ``data.kin``) the compiled kernel of :mod:`rpsp._fast` evaluates
+    eqs. 96c-f when numba is available (tested equal to this numpy path, which runs on given kinematics or
+    without numba). With ``data`` (:class:`PoseData` of these poses) its KCI is read, not recomputed (and
+    still reported only where every other constraint holds).
     """
     q = as_poses(q)
     N = q.shape[0]
+    kci_all = None
+    if data is not None:
+        kin = data.kin if data.kin is not None else kin
+        kci_all = data.jac.kci
     if kin is None and _fast.HAVE_NUMBA:
         V7, tilt, joint = _fast.constraints_fast(model, q)
         V = np.zeros((N, len(CONSTRAINT_NAMES)), dtype=bool)
         V[:, :7] = V7
-        return _with_kci(model, q, V, tilt, joint, with_kci)
+        return _with_kci(model, q, V, tilt, joint, with_kci, kci_all)
     kin = inverse_kinematics(model, q) if kin is None else kin
     V = np.zeros((N, len(CONSTRAINT_NAMES)), dtype=bool)
     undefined = ~(kin.re > 1e-12)
@@ -282,17 +336,21 @@ def evaluate_constraints(model: Model, q, kin: Kinematics | None = None, with_kc
         cosj = np.clip(np.einsum("nij,nj->ni", kin.f, k_mp), -1.0, 1.0)
         joint = np.arccos(cosj)
         V[:, 6] = ~(cosj >= cos_g).all(axis=1)
-    return _with_kci(model, q, V, tilt, joint, with_kci)
+    return _with_kci(model, q, V, tilt, joint, with_kci, kci_all)
 
 
 def _with_kci(model: Model, q: np.ndarray, V: np.ndarray, tilt: np.ndarray, joint: np.ndarray,
-              with_kci: bool) -> Constraints:
+              with_kci: bool, kci_all: np.ndarray | None = None) -> Constraints:
+    """The KCI column of V where eqs. 96c-f hold: from ``kci_all`` (N,) when given, else computed there."""
     N = q.shape[0]
     kci_vals = np.full(N, np.nan)
     if with_kci:
         ok = ~V[:, :7].any(axis=1)
         if ok.any():
-            kci_vals[ok] = _fast.kci_fast(model, q[ok]) if _fast.HAVE_NUMBA else jacobians(model, q[ok]).kci
+            if kci_all is not None:
+                kci_vals[ok] = kci_all[ok]
+            else:
+                kci_vals[ok] = _fast.kci_fast(model, q[ok]) if _fast.HAVE_NUMBA else jacobians(model, q[ok]).kci
             V[ok, 7] = kci_vals[ok] < model.kci_min
     return Constraints(feasible=~V.any(axis=1), violated=V, kci=kci_vals, tilt=tilt, joint_angle=joint)
 

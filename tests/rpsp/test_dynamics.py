@@ -408,3 +408,88 @@ def test_custom_trajectory_with_nan_rates_is_an_error():
         inverse_dynamics(m, Trajectory(fn, 0.0, 1.0), 11)
     with pytest.raises(ValueError, match="qdd must have shape"):
         inverse_dynamics(m, Trajectory(lambda t: (fn(t)[0], np.zeros((len(t), 4)), np.zeros(3)), 0.0, 1.0), 11)
+
+
+# ---- the per-call data of inverse dynamics (MotionData) -----------------------------------------------
+def _backends():
+    from rpsp import _fast
+    return ["numpy", "numba"] if _fast.HAVE_NUMBA else ["numpy"]
+
+
+def _fields(x):
+    import dataclasses
+    return [f.name for f in dataclasses.fields(x)]
+
+
+@pytest.mark.parametrize("backend", _backends())
+def test_motion_data_equals_the_separate_calls(model, backend):
+    """One geometry pass gives the same dynamics, forces, Jacobians, KCI, kinematics and constraints as
+    dynamics_terms, jacobians, inverse_kinematics and evaluate_constraints called one by one (more poses than
+    one chunk, so the chunks are joined too)."""
+    from rpsp._jet import CHUNK
+    from rpsp.dynamics import actuator_forces, motion_data
+    from rpsp.kinematics import evaluate_constraints, jacobians
+    from tests._support import assert_close
+
+    n = CHUNK + 300
+    q = np.column_stack([RNG.uniform(1.5, 2.2, n), RNG.uniform(-0.5, 0.5, (n, 2)), RNG.uniform(-1.0, 1.0, n)])
+    qd, qdd = RNG.normal(size=(n, 4)), RNG.normal(size=(n, 4))
+    data = motion_data(model, q, qd, qdd, backend=backend)
+    terms = dynamics_terms(model, q, qd, qdd, backend=backend)
+    for name in _fields(terms):
+        assert_close(getattr(data.terms, name), getattr(terms, name), rtol=1e-12, what=f"terms.{name}")
+    F, sing = actuator_forces(data.terms)
+    F_ref, sing_ref = actuator_forces(terms)
+    assert_close(F, F_ref, rtol=1e-12, what="forces")
+    assert np.array_equal(sing, sing_ref)
+    jac = jacobians(model, q)
+    for name in _fields(jac):
+        assert_close(getattr(data.jac, name), getattr(jac, name), rtol=1e-12, what=f"jac.{name}")
+    assert jacobians(model, q, data=data) is data.jac
+    if backend == "numpy":  # the numpy pass keeps its values: the kinematics come with it
+        kin = inverse_kinematics(model, q)
+        for name in _fields(kin):
+            assert_close(getattr(data.kin, name), getattr(kin, name), rtol=1e-12, what=f"kin.{name}")
+        assert inverse_kinematics(model, q, data=data) is data.kin
+    else:
+        assert data.kin is None
+    cons = evaluate_constraints(model, q, data=data)
+    ref = evaluate_constraints(model, q)  # compiled eqs. 96c-f and KCI when numba is there
+    assert cons.feasible.any() and (~cons.feasible).any()
+    assert np.array_equal(cons.violated, ref.violated)
+    assert_close(cons.kci, np.where(np.isnan(ref.kci), np.nan, jac.kci), rtol=1e-12, what="kci = the Jacobians'")
+    assert_close(cons.kci, ref.kci, rtol=1e-9, what="kci")  # the compiled KCI's tolerance (test_kinematics)
+    assert_close(cons.tilt, ref.tilt, atol=1e-12, what="tilt")  # numpy vs compiled: test_kinematics' bounds
+    assert_close(cons.joint_angle, ref.joint_angle, atol=1e-9, what="joint angle")
+
+
+@pytest.mark.parametrize("backend", _backends())
+def test_inverse_dynamics_pushes_the_jets_through_the_geometry_once(model, backend, monkeypatch):
+    """One geometry pass per call (the dynamics', or the Jacobians' beside the compiled Kane kernel) and no
+    compiled KCI: the KCI is computed once, by the Jacobians. Separately, dynamics_terms, jacobians and
+    evaluate_constraints made up to four passes (the constraints ran the kinematics and the Jacobians again)."""
+    from rpsp import _fast, dynamics, geometry, kinematics
+
+    calls = {"geometry": 0, "kci_fast": 0}
+
+    def counted(model_, h, R):
+        calls["geometry"] += 1
+        return geometry.geometry(model_, h, R)
+
+    def no_kci(*args):
+        calls["kci_fast"] += 1
+        raise AssertionError("the KCI is computed a second time")
+
+    monkeypatch.setattr(kinematics, "geometry", counted)
+    monkeypatch.setattr(dynamics, "geometry", counted)
+    monkeypatch.setattr(_fast, "kci_fast", no_kci)
+    if backend == "numpy":
+        monkeypatch.setattr(_fast, "HAVE_NUMBA", False)
+    # a feasible path (so the constraints reach their KCI test) around (1.97 m, 0, 0, 0.77 rad)
+    t = np.linspace(0.0, 2.0, 9)
+    q = np.array([1.97, 0.0, 0.0, 0.77]) + np.column_stack(
+        [0.02 * np.sin(t), 0.03 * np.sin(2 * t), 0.03 * np.cos(t) - 0.03, 0.05 * np.sin(t)])
+    r = inverse_dynamics(model, spline_trajectory(t, q), 1001)
+    assert r.singular_times == []  # no Brent refinement, which evaluates det J_fwd pose by pose
+    assert calls == {"geometry": 1, "kci_fast": 0}
+    assert r.violations == {} and np.all(r.kci > model.kci_min) and np.isfinite(r.forces).all()

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from rpsp._jet import CHUNK, Jet, chunked, cross, stack
+from rpsp._jet import CHUNK, Jet, chunked, stack
 from tests._support import assert_close
 
 RNG = np.random.default_rng(11)
@@ -125,12 +125,13 @@ def test_acc_is_twice_c2():
     assert Jet(np.array(1.0), np.array(2.0)).acc() is None
 
 
-def test_stack_and_cross():
+def test_stack():
     a0, a1, a2 = RNG.normal(size=(6, 3)), RNG.normal(size=(6, 3)), RNG.normal(size=(6, 3))
     b0, b1, b2 = RNG.normal(size=(6, 3)), RNG.normal(size=(6, 3)), RNG.normal(size=(6, 3))
     fa, a = curve(a0, a1, a2)
     fb, b = curve(b0, b1, b2)
-    c = cross(a, b)
+    # a cross product written with jets, as the geometry writes its formulas
+    c = stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
     assert_close(c.c0, np.cross(a0, b0), rtol=1e-14, atol=1e-15)
     check_jet(c, lambda t: np.cross(fa(t), fb(t)))
     # stacking a jet with a constant: the constant's missing derivatives are zeros
@@ -151,6 +152,7 @@ class _Pair:
 
 
 def test_chunked_equals_one_call():
+    """Blocks of CHUNK rows, joined back: arrays, tuples and dataclasses, nested ones too."""
     n = 2 * CHUNK + 17
     x = RNG.normal(size=(n, 3))
     y = RNG.normal(size=n)
@@ -167,6 +169,9 @@ def test_chunked_equals_one_call():
     assert np.array_equal(t[0], x.sum(axis=1)) and np.array_equal(t[1], 2.0 * y)
     d = chunked(lambda a: _Pair(per_row=a[:, 0], shared=np.arange(3.0)), n, x)
     assert np.array_equal(d.per_row, x[:, 0]) and np.array_equal(d.shared, np.arange(3.0)) and d.label == "x"
+    nested = chunked(lambda a: (_Pair(per_row=a[:, 1], shared=np.ones(2)), (a[:, 2], "tag")), n, x)
+    assert np.array_equal(nested[0].per_row, x[:, 1]) and np.array_equal(nested[0].shared, np.ones(2))
+    assert np.array_equal(nested[1][0], x[:, 2]) and nested[1][1] == "tag"
     small = chunked(fn, 5, x[:5], y[:5], chunk=8)
     assert np.array_equal(small, x[:5] * y[:5, None])
     with pytest.raises(TypeError):

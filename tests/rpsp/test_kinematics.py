@@ -249,3 +249,32 @@ def test_forward_kinematics_flags_singular_solutions():
     q = random_poses(20, h=(1.8, 2.0), ang=0.15)
     fk1 = forward_kinematics(m1, inverse_kinematics(m1, q).strokes, q0=q + 0.03)
     assert fk1.converged.all() and not fk1.singular.any() and np.all(fk1.kci >= m1.kci_min)
+
+
+def test_pose_data_is_the_kinematics_and_jacobians_of_one_pass(model, monkeypatch):
+    """pose_data: one geometry pass gives inverse_kinematics and jacobians (to the last bit), and the
+    constraints evaluated from it equal the numpy path's (KCI read, not recomputed)."""
+    from rpsp import _fast, geometry, kinematics
+    from rpsp._jet import CHUNK
+    from rpsp.kinematics import pose_data
+    from tests._support import assert_close
+
+    q = np.column_stack([RNG.uniform(1.8, 2.1, CHUNK + 50), RNG.uniform(-0.3, 0.3, (CHUNK + 50, 2)),
+                         RNG.uniform(-1.2, 1.2, CHUNK + 50)])
+    kin, jac = inverse_kinematics(model, q), jacobians(model, q)
+    passes = []
+    monkeypatch.setattr(kinematics, "geometry", lambda *a: passes.append(1) or geometry.geometry(*a))
+    monkeypatch.setattr(_fast, "kci_fast", lambda *a: pytest.fail("the KCI is computed a second time"))
+    data = pose_data(model, q)
+    cons = evaluate_constraints(model, q, data=data)
+    assert len(passes) == 2  # one per chunk of CHUNK poses
+    for a, b in ((data.kin, kin), (data.jac, jac)):
+        for name, x in vars(b).items():
+            assert_close(getattr(a, name), x, rtol=1e-12, what=name)
+    assert inverse_kinematics(model, q, data=data) is data.kin and jacobians(model, q, data=data) is data.jac
+    monkeypatch.undo()
+    ref = evaluate_constraints(model, q, kin=kin)  # its KCI from the compiled kernel when numba is there
+    assert cons.feasible.any()
+    assert np.array_equal(cons.violated, ref.violated)
+    assert_close(cons.kci, ref.kci, rtol=1e-9, what="kci")  # the kernel's tolerance (test above)
+    assert_close(cons.kci, np.where(np.isnan(ref.kci), np.nan, jac.kci), rtol=1e-12, what="kci = the Jacobians'")
