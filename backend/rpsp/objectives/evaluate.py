@@ -13,7 +13,7 @@ import numpy as np
 
 from ..dynamics import leg_power_tensor
 from ..model import Model
-from .power import maximise_power
+from .power import PowerMaximum, maximise_power
 from .resolution import Resolution, resolve_resolution
 from .workspace import Workspace, feasible_set, feasible_slice
 
@@ -50,20 +50,28 @@ def check_volume_mode(volume_mode: str) -> str:
     return volume_mode
 
 
-def lambda_pt(model: Model, q: np.ndarray, D: float = 1.0, convention: str = "twist",
-              return_details: bool = False):
-    """λ_pt (W) at poses q (N, 4): max over ‖ν‖ = D of |P_trans(ν)| (eq. 90), in chunks."""
+def lambda_pt(model: Model, q: np.ndarray, D: float = 1.0, convention: str = "twist") -> np.ndarray:
+    """λ_pt (W) at poses q (N, 4): max over ‖ν‖ = D of |P_trans(ν)| (eq. 90), in chunks. The maximiser and
+    its residual come with :func:`power_maximum`."""
+    return power_maximum(model, q, D=D, convention=convention).lam
+
+
+def power_maximum(model: Model, q: np.ndarray, D: float = 1.0, convention: str = "twist") -> PowerMaximum:
+    """Eq. 90 at poses q (N, 4): λ_pt (W), the maximising ν (‖ν‖ = D) and the relative stationarity residual
+    per pose, and the most refinement iterations any pose needed; in chunks of POWER_CHUNK poses."""
     D = check_D(D)
     check_convention(convention)
     q = np.atleast_2d(np.asarray(q, dtype=float))
     lam = np.empty(q.shape[0])
     nu = np.empty((q.shape[0], 4))
     res = np.empty(q.shape[0])
+    iters = 0
     for s in range(0, q.shape[0], POWER_CHUNK):
         S = leg_power_tensor(model, q[s:s + POWER_CHUNK], convention=convention)
         m = maximise_power(S, D=D)
         lam[s:s + POWER_CHUNK], nu[s:s + POWER_CHUNK], res[s:s + POWER_CHUNK] = m.lam, m.nu, m.residual
-    return (lam, nu, res) if return_details else lam
+        iters = max(iters, m.iterations)
+    return PowerMaximum(lam=lam, nu=nu, residual=res, iterations=iters)
 
 
 @dataclass
@@ -165,8 +173,8 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float):
     fo = feas_sub[outside]
     q_o = qb[outside] + (fo @ offs) / fo.sum(axis=1)[:, None] * step
     w_o = frac_b[outside]
-    lam_all, _, resid_all = lambda_pt(model, np.concatenate([q_c, q_o]), D=D, convention=convention,
-                                      return_details=True)
+    pm = power_maximum(model, np.concatenate([q_c, q_o]), D=D, convention=convention)
+    lam_all, resid_all = pm.lam, pm.residual
     lam_c, lam_o = lam_all[:len(q_c)], lam_all[len(q_c):]
     if len(lam_o) and not np.all(np.isfinite(lam_o)):
         # a centroid outside the set where λ is undefined: that cell's feasible sub-points instead
@@ -232,7 +240,8 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
     n = q.shape[0]
     unit = lat.cell_volume if volume_mode == "4d" else lat.dphi ** 3
     if estimator == "centres":
-        lam, _, resid = lambda_pt(model, q, D=D, convention=convention, return_details=True)
+        pm = power_maximum(model, q, D=D, convention=convention)
+        lam, resid = pm.lam, pm.residual
         volume = n * unit
         gamma = float(np.mean(lam))
     else:

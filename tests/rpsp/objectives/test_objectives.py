@@ -107,6 +107,26 @@ def test_maximiser_stationary_and_beats_dense_search(sample_tensors):
         assert np.all(r.lam > 0)
 
 
+def test_power_maximum_is_lambda_pt_with_its_maximiser(monkeypatch):
+    """power_maximum: λ_pt (the same numbers as lambda_pt), the maximiser on ‖ν‖ = D where P_trans(ν) = λ_pt,
+    its residual and iterations, joined over chunks (a chunk of 7 poses here)."""
+    from rpsp.objectives import evaluate as ev
+    from rpsp.objectives import power_maximum
+    m = make_model(0.83, 0.46)
+    q = _poses(m, 20)
+    D = 1.7
+    whole = power_maximum(m, q, D=D)
+    monkeypatch.setattr(ev, "POWER_CHUNK", 7)
+    pm = power_maximum(m, q, D=D)
+    for name in ("lam", "nu", "residual"):
+        assert np.array_equal(getattr(pm, name), getattr(whole, name)), name
+    assert np.array_equal(pm.lam, lambda_pt(m, q, D=D))
+    assert np.allclose(np.linalg.norm(pm.nu, axis=1), D, rtol=1e-12)
+    assert np.allclose(leg_power(m, q, pm.nu), pm.lam, rtol=1e-9)
+    assert np.all(pm.residual < 1e-8) and pm.iterations >= 1
+    assert type(lambda_pt(m, q)) is np.ndarray
+
+
 def test_lambda_scales_as_D_cubed():
     m = make_model(0.83, 0.46)
     q = _poses(m, 20)
