@@ -7,8 +7,9 @@
   report of an empty design (``rpsp.objectives.workspace`` and ``.evaluate``);
 
 and the helpers they share: jets in registers (:mod:`._jets`), the leg closed form (:mod:`._legs`),
-R = Rz·Ry·Rx (:mod:`._rotation`), small symmetric eigen-problems (:mod:`._eig`), the compile decorators
-and numba's presence (:mod:`._numba`), the warm-up (:mod:`._warmup`).
+R = Rz·Ry·Rx (:mod:`._rotation`), small symmetric eigen-problems (:mod:`._eig`), the model as kernel
+arguments (:mod:`._pack`), the compile decorators and numba's presence (:mod:`._numba`), and the warm-up
+(:mod:`._warmup`).
 
 Each kernel runs the numpy reference's arithmetic per pose in registers; it is not a second model: each is
 tested equal to its numpy reference (``backend="numpy"`` where the public function takes one). The kernels

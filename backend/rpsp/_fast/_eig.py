@@ -1,17 +1,70 @@
-"""Small dense linear algebra in registers: the singular-value ratio of a 4×4 matrix."""
+"""Small symmetric eigen-problems in registers, by Jacobi rotations (a LAPACK call per 4×4 matrix costs
+more than the rest of a kernel).
+
+Both routines rotate with :func:`jacobi_rotation`: :func:`sym_eig` is the cyclic two-sided Jacobi method
+on a symmetric matrix, :func:`singular_ratio` the one-sided (Hestenes) method, which is the same iteration
+on JᵀJ applied to the columns of J (JᵀJ's entries recomputed from the rotated columns, so the small singular
+values keep their relative accuracy).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._numba import kernel
+from ._numba import inline, kernel
+
+
+@inline
+def jacobi_rotation(app, aqq, apq):
+    """(c, s) of the plane rotation [[c, s], [−s, c]] that zeroes apq in the symmetric 2×2 matrix
+    [[app, apq], [apq, aqq]] (the smaller of the two angles, |θ| ≤ π/4)."""
+    zeta = (aqq - app) / (2.0 * apq)
+    t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+    c = 1.0 / np.sqrt(1.0 + t * t)
+    return c, c * t
+
+
+@inline
+def _rotate_columns(A, p, r, c, s, n):
+    for i in range(n):
+        x, y = A[i, p], A[i, r]
+        A[i, p] = c * x - s * y
+        A[i, r] = s * x + c * y
+
+
+@inline
+def sym_eig(E, V, n):
+    """Eigen-decomposition of the symmetric n×n block E[:n, :n] in place: its eigenvalues end on E's
+    diagonal, the eigenvectors in the columns of V[:n, :n] (set to the identity first)."""
+    for a in range(n):
+        for b in range(n):
+            V[a, b] = 1.0 if a == b else 0.0
+    for _sweep in range(50):
+        off = 0.0
+        diag = 0.0
+        for p in range(n):
+            diag += E[p, p] ** 2
+            for q in range(p + 1, n):
+                off += E[p, q] ** 2
+        if off <= 1e-30 * diag + 1e-300:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                if E[p, q] == 0.0:
+                    continue
+                cc, ss = jacobi_rotation(E[p, p], E[q, q], E[p, q])
+                _rotate_columns(E, p, q, cc, ss, n)
+                for k in range(n):
+                    x, z = E[p, k], E[q, k]
+                    E[p, k] = cc * x - ss * z
+                    E[q, k] = ss * x + cc * z
+                _rotate_columns(V, p, q, cc, ss, n)
 
 
 @kernel
-def _cond_ratio(J):
-    """σ_min/σ_max of a 4×4 matrix by one-sided Jacobi (Hestenes) rotations: singular values to high
-    relative accuracy, in registers (a LAPACK call per 4×4 matrix costs more than the rest of the kernel).
-    J is scratch: it is rotated in place (no allocation per pose)."""
+def singular_ratio(J):
+    """σ_min/σ_max of the 4×4 matrix J (0 if J = 0). J is scratch: it is rotated in place (no allocation
+    per pose)."""
     A = J
     for sweep in range(30):
         rotated = False
@@ -27,14 +80,8 @@ def _cond_ratio(J):
                 if abs(ga) <= 1e-15 * np.sqrt(al * be) or ga == 0.0:
                     continue
                 rotated = True
-                zeta = (be - al) / (2.0 * ga)
-                t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / np.sqrt(1.0 + t * t)
-                sn = c * t
-                for i in range(4):
-                    x, y = A[i, p], A[i, r]
-                    A[i, p] = c * x - sn * y
-                    A[i, r] = sn * x + c * y
+                c, sn = jacobi_rotation(al, be, ga)
+                _rotate_columns(A, p, r, c, sn, 4)
         if not rotated:
             break
     smax = 0.0

@@ -1,4 +1,5 @@
-"""Compile (or load from numba's cache) every kernel of the package once."""
+"""The warm-up: compile (or load from numba's on-disk cache) every kernel of the package once, e.g. at image
+build time or before a service reports ready, so that no request pays the one-off compile."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from .workspace import grid_constraints, grid_violations, subcells_feasible
 
 
 def warmup() -> None:
-    """Compile (or load from numba's on-disk cache) every kernel once, e.g. at image build time."""
+    """Compile (or load) every kernel with the argument types its callers pass; a no-op without numba. The
+    maximiser is warmed through rpsp.objectives.power.maximise_power, which passes its search design."""
     if not HAVE_NUMBA:
         return
     from ..model import make_model

@@ -2,24 +2,25 @@
 
 Why numba: the workspace evaluation needs the tensor S (P_trans(ν) = S(ν, ν, ν)) at every feasible grid
 pose, ~10⁵ poses per design. The vectorised jet code of :mod:`rpsp.dynamics` computes it at ~4·10⁴ poses/s
-on one core (10 jet directions over (K, N, 4, 3) arrays: memory-bound); the target is 2·10⁵. This kernel
-runs the *same* jet arithmetic per pose in registers: geometry as in :func:`rpsp.geometry.geometry` (the
-two-axis closed form), body motion as in :func:`rpsp.dynamics.body_states`. It is not a second model: the
-tests require it to equal :func:`rpsp.dynamics.leg_power_tensor` to 1e-10 relative on random poses and
-designs, and the numpy path stays the reference (and the fallback when numba is missing).
+on one core (10 jet directions over (K, N, 4, 3) arrays: memory-bound); the target is 2·10⁵. These kernels
+run the *same* jet arithmetic per pose in registers: geometry as in :func:`rpsp.geometry.geometry` (the
+two-axis closed form, :mod:`._legs`), body motion as in :func:`rpsp.dynamics.body_states`. They are not a
+second model: the tests require them to equal :func:`rpsp.dynamics.leg_power_tensor` (1e-10 relative) and
+:func:`rpsp.dynamics.dynamics_terms` (1e-12) with ``backend="numpy"`` on random poses and designs.
 
-Jets are (value, first, second Taylor coefficient) triples along the constant-twist curve
-h(t) = h + ḣt, R(t) = exp([ω]t)·R.
+The tensor's jets run along the constant-twist curves h(t) = h + ḣt, R(t) = exp([ω]t)·R; Kane's along the
+motion q(t) = q + q̇t + ½q̈t² and the unit Euler rates.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._jets import _cross, _j3mul, _jadd, _jm, _jsincos
-from ._legs import _legs
+from ._jets import coef, cross, jdiv, jsincos, jvec
+from ._legs import leg_vectors
 from ._numba import kernel
-
+from ._pack import pack
+from ._rotation import frame, frame_values
 
 # direction k of the 10 curves: unit twists e_0..e_3, then e_i + e_j for the 6 pairs i < j
 _DIRS = np.zeros((10, 4))
@@ -34,8 +35,42 @@ _PAIR_J = np.array([p[1] for p in _PAIRS])
 
 
 @kernel
-def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, dirs, pair_i, pair_j, out):
-    N = h.shape[0]
+def _leg_bodies(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S):
+    """Jets of the legs' bodies from the jet of h and the jet vectors X, Y of R's first two columns (the body
+    motion of rpsp.dynamics.body_states). Writes P[leg, body (cyl, pis, block), xyz, coef] (mass-centre
+    Taylor coefficients, A_i included), TH[leg] = (θ̇, θ̈) about e_i and S[leg, coef] (strokes)."""
+    _, _, _, _, d, s = leg_vectors(h, X, Y, a, ca, sa)
+    for leg in range(4):
+        if leg == 0:
+            Ax, Ay, ex, ey = a, 0.0, 1.0, 0.0
+        elif leg == 1:
+            Ax, Ay, ex, ey = 0.0, a, 0.0, 1.0
+        elif leg == 2:
+            Ax, Ay, ex, ey = -a, 0.0, -1.0, 0.0
+        else:
+            Ax, Ay, ex, ey = 0.0, -a, 0.0, -1.0
+        dx, dy, dz = d[leg]
+        sj = s[leg]
+        for j in range(3):
+            S[leg, j] = sj[j]
+        fx, fy, fz = jdiv(dx, sj), jdiv(dy, sj), jdiv(dz, sj)
+        for c in range(3):
+            f = fx if c == 0 else (fy if c == 1 else fz)
+            dd = dx if c == 0 else (dy if c == 1 else dz)
+            base = Ax if c == 0 else (Ay if c == 1 else 0.0)
+            for j in range(3):
+                b0 = base if j == 0 else 0.0
+                P[leg, 0, c, j] = b0 + l_cyl * f[j]
+                P[leg, 1, c, j] = b0 + dd[j] - l_pis * f[j]
+                P[leg, 2, c, j] = b0 + dd[j]
+        # θ̇ = e·(f × ḟ), θ̈ = e·(f × f̈) with ḟ = c1, f̈ = 2 c2
+        TH[leg, 0] = ex * (fy[0] * fz[1] - fz[0] * fy[1]) + ey * (fz[0] * fx[1] - fx[0] * fz[1])
+        TH[leg, 1] = 2.0 * (ex * (fy[0] * fz[2] - fz[0] * fy[2]) + ey * (fz[0] * fx[2] - fx[0] * fz[2]))
+
+
+@kernel
+def _tensor_kernel(q, p, dirs, pair_i, pair_j, out):
+    N = q.shape[0]
     # flattened per direction: 36 = leg × body (cyl, pis, bl) × xyz mass-centre terms, then 4 leg rotations
     MV = np.zeros((4, 40))        # unit-twist velocities, times the body mass (or J_axis for rotations)
     A = np.zeros((10, 40))        # accelerations along the 10 curves (4 unit twists, 6 pair sums)
@@ -44,7 +79,7 @@ def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, di
     P = np.zeros((4, 3, 3, 3))
     TH = np.zeros((4, 2))
     S = np.zeros((4, 3))
-    masses = (m_cyl, m_pis, m_bl)
+    masses = (p.m_cyl, p.m_pis, p.m_bl)
     # pair index of (j, k), j ≤ k, in Q: the 4 diagonal curves first, then the 6 pairs in _DIRS order
     PJK = np.zeros((4, 4), dtype=np.int64)
     for j in range(4):
@@ -53,19 +88,19 @@ def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, di
         PJK[pair_i[pp], pair_j[pp]] = 4 + pp
         PJK[pair_j[pp], pair_i[pp]] = 4 + pp
     for n in range(N):
-        R0 = R[n]
-        X0 = (R0[0, 0], R0[1, 0], R0[2, 0])
-        Y0 = (R0[0, 1], R0[1, 1], R0[2, 1])
+        X0, Y0, _ = frame_values(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]),
+                                 np.sin(q[n, 3]), np.cos(q[n, 3]))
         for k in range(10):
             wx, wy, wz = dirs[k, 1], dirs[k, 2], dirs[k, 3]
             # constant twist: R1 = [ω]·R0, R2 = ½[ω]²·R0
-            X1 = _cross(wx, wy, wz, X0)
-            Y1 = _cross(wx, wy, wz, Y0)
-            X2c = _cross(wx, wy, wz, X1)
-            Y2c = _cross(wx, wy, wz, Y1)
+            X1 = cross(wx, wy, wz, X0)
+            Y1 = cross(wx, wy, wz, Y0)
+            X2c = cross(wx, wy, wz, X1)
+            Y2c = cross(wx, wy, wz, Y1)
             X2 = (0.5 * X2c[0], 0.5 * X2c[1], 0.5 * X2c[2])
             Y2 = (0.5 * Y2c[0], 0.5 * Y2c[1], 0.5 * Y2c[2])
-            _legs(h[n], dirs[k, 0], 0.0, X0, X1, X2, Y0, Y1, Y2, a, ca, sa, l_cyl, l_pis, P, TH, S)
+            _leg_bodies((q[n, 0], dirs[k, 0], 0.0), jvec(X0, X1, X2), jvec(Y0, Y1, Y2), p.a, p.ca, p.sa,
+                        p.l_cyl, p.l_pis, P, TH, S)
             for leg in range(4):
                 for b in range(3):
                     for c in range(3):
@@ -74,7 +109,7 @@ def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, di
                             MV[k, f] = masses[b] * P[leg, b, c, 1]
                         A[k, f] = 2.0 * P[leg, b, c, 2]
                 if k < 4:
-                    MV[k, 36 + leg] = J_axis * TH[leg, 0]
+                    MV[k, 36 + leg] = p.J_axis * TH[leg, 0]
                 A[k, 36 + leg] = TH[leg, 1]
         # a(e_j, e_j) = A_j; a(e_j, e_k) = ½(A_{j+k} − A_j − A_k) (polarisation)
         for j in range(4):
@@ -102,8 +137,7 @@ def _tensor_kernel(h, R, a, ca, sa, l_cyl, l_pis, m_cyl, m_pis, m_bl, J_axis, di
 
 
 @kernel
-def _dynamics_kernel(q, qd, qdd, a, ca, sa, l_cyl, l_pis, l_pl, m_mp, m_sc, m_pl, m_cyl, m_pis, m_bl,
-                     d_sc, I_rot, J_axis, grav, M_out, Q_out, G_out, T_out, U_out, s_out, sd_out, Js_out):
+def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd_out, Js_out):
     """Kane's equations at N states, the compiled twin of rpsp.dynamics._dynamics_terms (Euler coordinates):
     curve 0 is the motion (q̇, q̈), curves 1..4 the unit Euler rates (Jacobian columns)."""
     N = q.shape[0]
@@ -120,8 +154,9 @@ def _dynamics_kernel(q, qd, qdd, a, ca, sa, l_cyl, l_pis, l_pl, m_mp, m_sc, m_pl
     THd = np.zeros((5, 4))        # leg rates per curve
     THdd = np.zeros(4)            # leg angular accelerations, curve 0
     Iw = np.zeros((3, 3))
-    masses = (m_cyl, m_pis, m_bl)
-    pmasses = (m_mp, m_sc, m_pl)
+    masses = (p.m_cyl, p.m_pis, p.m_bl)
+    pmasses = (p.m_mp, p.m_sc, p.m_pl)
+    d_sc, I_rot, J_axis, grav = p.d_sc, p.I_rot, p.J_axis, p.g
     for n in range(N):
         for k in range(5):
             if k == 0:
@@ -130,24 +165,15 @@ def _dynamics_kernel(q, qd, qdd, a, ca, sa, l_cyl, l_pis, l_pl, m_mp, m_sc, m_pl
             else:
                 c1 = (1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0, 1.0 if k == 3 else 0.0, 1.0 if k == 4 else 0.0)
                 c2 = (0.0, 0.0, 0.0, 0.0)
-            sx, cx = _jsincos(q[n, 1], c1[1], c2[1])
-            sy, cy = _jsincos(q[n, 2], c1[2], c2[2])
-            sz, cz = _jsincos(q[n, 3], c1[3], c2[3])
-            # R = Rz·Ry·Rx (eq. 4), entry jets
-            r00 = _jm(cz, cy)
-            r10 = _jm(sz, cy)
-            r20 = (-sy[0], -sy[1], -sy[2])
-            r01 = _jadd(_j3mul(cz, sy, sx), _jm(sz, cx), -1.0)
-            r11 = _jadd(_j3mul(sz, sy, sx), _jm(cz, cx), 1.0)
-            r21 = _jm(cy, sx)
-            r02 = _jadd(_j3mul(cz, sy, cx), _jm(sz, sx), 1.0)
-            r12 = _jadd(_j3mul(sz, sy, cx), _jm(cz, sx), -1.0)
-            r22 = _jm(cy, cx)
-            X0, X1, X2 = (r00[0], r10[0], r20[0]), (r00[1], r10[1], r20[1]), (r00[2], r10[2], r20[2])
-            Y0, Y1, Y2 = (r01[0], r11[0], r21[0]), (r01[1], r11[1], r21[1]), (r01[2], r11[2], r21[2])
-            Z1, Z2 = (r02[1], r12[1], r22[1]), (r02[2], r12[2], r22[2])
-            h0, h1, h2 = q[n, 0], c1[0], c2[0]
-            _legs(h0, h1, h2, X0, X1, X2, Y0, Y1, Y2, a, ca, sa, l_cyl, l_pis, P, TH, S)
+            sx, cx = jsincos((q[n, 1], c1[1], c2[1]))
+            sy, cy = jsincos((q[n, 2], c1[2], c2[2]))
+            sz, cz = jsincos((q[n, 3], c1[3], c2[3]))
+            X, Y, Z = frame(sx, cx, sy, cy, sz, cz)
+            X0, X1, X2 = coef(X, 0), coef(X, 1), coef(X, 2)
+            Y0, Y1, Y2 = coef(Y, 0), coef(Y, 1), coef(Y, 2)
+            Z0, Z1, Z2 = coef(Z, 0), coef(Z, 1), coef(Z, 2)
+            h1, h2 = c1[0], c2[0]
+            _leg_bodies((q[n, 0], h1, h2), X, Y, p.a, p.ca, p.sa, p.l_cyl, p.l_pis, P, TH, S)
             for leg in range(4):
                 THd[k, leg] = TH[leg, 0]
                 if k == 0:
@@ -177,9 +203,9 @@ def _dynamics_kernel(q, qd, qdd, a, ca, sa, l_cyl, l_pis, l_pl, m_mp, m_sc, m_pl
                     Ap[1, c] = 2.0 * (hz2 + cab2)
                     Ap[2, c] = 2.0 * hz2
             # ω from [ω] = Ṙ Rᵀ, ω̇ from [ω̇] = (R̈ − [ω]Ṙ) Rᵀ (rpsp.geometry.angular_velocity_acceleration)
-            R0 = ((r00[0], r01[0], r02[0]), (r10[0], r11[0], r12[0]), (r20[0], r21[0], r22[0]))
-            R1 = ((r00[1], r01[1], r02[1]), (r10[1], r11[1], r12[1]), (r20[1], r21[1], r22[1]))
-            R2 = ((r00[2], r01[2], r02[2]), (r10[2], r11[2], r12[2]), (r20[2], r21[2], r22[2]))
+            R0 = ((X0[0], Y0[0], Z0[0]), (X0[1], Y0[1], Z0[1]), (X0[2], Y0[2], Z0[2]))
+            R1 = ((X1[0], Y1[0], Z1[0]), (X1[1], Y1[1], Z1[1]), (X1[2], Y1[2], Z1[2]))
+            R2 = ((X2[0], Y2[0], Z2[0]), (X2[1], Y2[1], Z2[1]), (X2[2], Y2[2], Z2[2]))
             Wm = np.zeros((3, 3))
             for i in range(3):
                 for j in range(3):
@@ -262,7 +288,7 @@ def _dynamics_kernel(q, qd, qdd, a, ca, sa, l_cyl, l_pis, l_pl, m_mp, m_sc, m_pl
                         M_out[n, kk, ll] += mb * Vp[kk + 1, b, c] * Vp[ll + 1, b, c]
         hplat = q[n, 0]
         zc = hplat + d_sc[0] * R0[2][0] + d_sc[1] * R0[2][1] + d_sc[2] * R0[2][2]
-        U += grav * (m_mp * hplat + m_sc * zc + m_pl * (hplat - 0.5 * l_pl))
+        U += grav * (p.m_mp * hplat + p.m_sc * zc + p.m_pl * (hplat - 0.5 * p.l_pl))
         # platform group rotor
         Iw0 = (Iw[0, 0] * W[0, 0] + Iw[0, 1] * W[0, 1] + Iw[0, 2] * W[0, 2],
                Iw[1, 0] * W[0, 0] + Iw[1, 1] * W[0, 1] + Iw[1, 2] * W[0, 2],
@@ -286,22 +312,14 @@ def _dynamics_kernel(q, qd, qdd, a, ca, sa, l_cyl, l_pis, l_pl, m_mp, m_sc, m_pl
 
 def leg_power_tensor_fast(model, q: np.ndarray) -> np.ndarray:
     """S (N, 4, 4, 4) of :func:`rpsp.dynamics.leg_power_tensor` (twist convention), compiled."""
-    from ..geometry import rotation_matrix
-
     q = np.ascontiguousarray(q, dtype=float)
-    R = np.ascontiguousarray(rotation_matrix(q[:, 1:4]))
     out = np.empty((q.shape[0], 4, 4, 4))
-    _tensor_kernel(np.ascontiguousarray(q[:, 0]), R, float(model.a), float(np.cos(model.alpha)),
-                   float(np.sin(model.alpha)), float(model.l_cyl), float(model.l_pis), float(model.m_cyl),
-                   float(model.m_pis), float(model.m_bl), float(model.I_cyl[0, 0] + model.I_pis[0, 0]),
-                   _DIRS, _PAIR_I, _PAIR_J, out)
+    _tensor_kernel(q, pack(model), _DIRS, _PAIR_I, _PAIR_J, out)
     return out
 
 
 def dynamics_terms_fast(model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
     """(M, Q, G, T, U, s, sd, J_s) of :func:`rpsp.dynamics.dynamics_terms`, compiled."""
-    from ..model import block_group_inertia
-
     q, qd, qdd = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd))
     N = q.shape[0]
     M = np.empty((N, 4, 4))
@@ -312,10 +330,5 @@ def dynamics_terms_fast(model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
     s = np.empty((N, 4))
     sd = np.empty((N, 4))
     Js = np.empty((N, 4, 4))
-    I_rot = np.ascontiguousarray(model.I_mp + model.I_sc + block_group_inertia(model))
-    _dynamics_kernel(q, qd, qdd, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)),
-                     float(model.l_cyl), float(model.l_pis), float(model.l_pl), float(model.m_mp),
-                     float(model.m_sc), float(model.m_pl), float(model.m_cyl), float(model.m_pis),
-                     float(model.m_bl), np.ascontiguousarray(model.d_sc, dtype=float), I_rot,
-                     float(model.I_cyl[0, 0] + model.I_pis[0, 0]), float(model.g), M, Q, G, T, U, s, sd, Js)
+    _dynamics_kernel(q, qd, qdd, pack(model), M, Q, G, T, U, s, sd, Js)
     return M, Q, G, T, U, s, sd, Js

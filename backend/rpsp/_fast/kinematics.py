@@ -4,41 +4,43 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._eig import _cond_ratio
-from ._jets import _cross
-from ._legs import _legs
+from ._eig import singular_ratio
+from ._jets import coef, cross, jvec
+from ._legs import leg_vectors
 from ._numba import inline, kernel
-from ._rotation import _frame
+from ._pack import pack
+from ._rotation import frame_values
+
+_Z3 = (0.0, 0.0, 0.0)
 
 
 @inline
-def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n, want_angles,
-           want_excess=False):
-    """Eqs. 96c-f at one pose: writes V[n, 0..6] (rpsp.kinematics.CONSTRAINT_NAMES[:7]) and, if
-    ``want_angles``, the joint angles joint[n, :]; returns (every one holds, tilt or NaN, excess). The angle
-    limits are tested on cosines (angle > γ ⟺ cos < cos γ), so arccos runs only for reported angles.
-    With ``want_excess`` the excess is rpsp.objectives.workspace.violation_measure's sum of normalised
-    excesses (strokes over s_max − s_min, slider offsets over b_max − b_min, angles over γ_max, 1 + (−r·e)
-    per undefined slider), before its "0 where geometrically feasible" rule; else 0."""
+def _cons1(h, X, Y, Z, p, V, joint, n, want_angles, want_excess=False):
+    """Eqs. 96c-f at one pose (R's columns X, Y, Z): writes V[n, 0..6] (rpsp.kinematics.CONSTRAINT_NAMES[:7])
+    and, if ``want_angles``, the joint angles joint[n, :]; returns (every one holds, tilt or NaN, excess).
+    The angle limits are tested on cosines (angle > γ ⟺ cos < cos γ), so arccos runs only for reported
+    angles. With ``want_excess`` the excess is rpsp.objectives.workspace.violation_measure's sum of
+    normalised excesses (strokes over s_max − s_min, slider offsets over b_max − b_min, angles over γ_max,
+    1 + (−r·e) per undefined slider), before its "0 where geometrically feasible" rule; else 0."""
+    cos_g, s_min, s_max, b_min, b_max = p.cos_gamma, p.s_min, p.s_max, p.b_min, p.b_max
     gamma = np.arccos(cos_g) if want_excess else 0.0
     ex = 0.0
-    u = (ca * X[0] - sa * Y[0], ca * X[1] - sa * Y[1], ca * X[2] - sa * Y[2])
-    v = (ca * X[0] + sa * Y[0], ca * X[1] + sa * Y[1], ca * X[2] + sa * Y[2])
+    ux, vy, b1, b2, dj, sj = leg_vectors((h, 0.0, 0.0), jvec(X, _Z3, _Z3), jvec(Y, _Z3, _Z3), p.a, p.ca, p.sa)
+    # values only, taken with constant indices (so that the compiler drops the derivative arithmetic)
+    ux, vy, b1, b2 = ux[0], vy[0], b1[0], b2[0]
+    d = (coef(dj[0], 0), coef(dj[1], 0), coef(dj[2], 0), coef(dj[3], 0))
+    strokes = (sj[0][0], sj[1][0], sj[2][0], sj[3][0])
     for j in range(7):
         V[n, j] = False
-    def1 = u[0] > 1e-12  # legs 1 and 3 (r_1·e_1 = r_3·e_3 = u_x)
-    def2 = v[1] > 1e-12  # legs 2 and 4
+    def1 = ux > 1e-12  # legs 1 and 3 (r_1·e_1 = r_3·e_3 = u_x)
+    def2 = vy > 1e-12  # legs 2 and 4
     V[n, 0] = not (def1 and def2)
     ct = min(1.0, max(-1.0, Z[2]))
     V[n, 5] = ct < cos_g
-    b1 = a / u[0]
-    b2 = a / v[1]
     if (def1 and b1 < b_min) or (def2 and b2 < b_min):
         V[n, 3] = True
     if (def1 and b1 > b_max) or (def2 and b2 > b_max):
         V[n, 4] = True
-    p1y, p1z = b1 * u[1], b1 * u[2]
-    p2x, p2z = b2 * v[0], b2 * v[2]
     if want_excess:
         ex += max(0.0, np.arccos(ct) - gamma) / gamma
     for leg in range(4):
@@ -47,17 +49,10 @@ def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n
                 joint[n, leg] = np.nan
             V[n, 6] = True
             if want_excess:
-                ex += 1.0 + max(0.0, -(u[0] if leg % 2 == 0 else v[1]))
+                ex += 1.0 + max(0.0, -(ux if leg % 2 == 0 else vy))
             continue
-        if leg == 0:
-            dx, dy, dz = 0.0, p1y, h + p1z
-        elif leg == 1:
-            dx, dy, dz = p2x, 0.0, h + p2z
-        elif leg == 2:
-            dx, dy, dz = 0.0, -p1y, h - p1z
-        else:
-            dx, dy, dz = -p2x, 0.0, h - p2z
-        s = np.sqrt(dx * dx + dy * dy + dz * dz)
+        dx, dy, dz = d[leg]
+        s = strokes[leg]
         if s < s_min:
             V[n, 1] = True
         if s > s_max:
@@ -81,16 +76,49 @@ def _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n
     return ok, (np.arccos(ct) if want_angles else np.nan), ex
 
 
+@inline
+def _kci1(h, X0, Y0, p, J):
+    """KCI = σ_min/σ_max of J_s_twist = ∂s/∂ν (= that of J_PM = J_s_twist⁻¹) at one pose (R's first two
+    columns X0, Y0), from first-order jets of the strokes along the four unit twists; 0 where not finite.
+    J (4, 4) is scratch."""
+    for k in range(4):
+        wx = 1.0 if k == 1 else 0.0
+        wy = 1.0 if k == 2 else 0.0
+        wz = 1.0 if k == 3 else 0.0
+        X1 = cross(wx, wy, wz, X0)
+        Y1 = cross(wx, wy, wz, Y0)
+        _, _, _, _, _, s = leg_vectors((h, 1.0 if k == 0 else 0.0, 0.0), jvec(X0, X1, _Z3), jvec(Y0, Y1, _Z3),
+                                       p.a, p.ca, p.sa)
+        J[0, k], J[1, k], J[2, k], J[3, k] = s[0][1], s[1][1], s[2][1], s[3][1]
+    for i in range(4):
+        for j in range(4):
+            if not np.isfinite(J[i, j]):
+                return 0.0
+    return singular_ratio(J)
+
+
 @kernel
-def _constraints_kernel(q, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, V, tilt, joint):
+def _scratch():
+    """Per-kernel scratch of _cons1 and _kci1: V (1, 7), joint (1, 4), J (4, 4)."""
+    return np.zeros((1, 7), dtype=np.bool_), np.zeros((1, 4)), np.zeros((4, 4))
+
+
+@kernel
+def _constraints_kernel(q, p, V, tilt, joint):
     """Eqs. 96c-f per pose (the columns 0..6 of rpsp.kinematics.CONSTRAINT_NAMES), compiled."""
-    N = q.shape[0]
-    cos_g = np.cos(gamma_max)
-    for n in range(N):
-        X, Y, Z = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
-                         np.cos(q[n, 3]))
-        _, tilt[n], _ = _cons1(q[n, 0], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n,
-                               True)
+    for n in range(q.shape[0]):
+        X, Y, Z = frame_values(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]),
+                               np.sin(q[n, 3]), np.cos(q[n, 3]))
+        _, tilt[n], _ = _cons1(q[n, 0], X, Y, Z, p, V, joint, n, True)
+
+
+@kernel
+def _kci_kernel(q, p, out):
+    _, _, J = _scratch()
+    for n in range(q.shape[0]):
+        X0, Y0, _ = frame_values(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]),
+                                 np.sin(q[n, 3]), np.cos(q[n, 3]))
+        out[n] = _kci1(q[n, 0], X0, Y0, p, J)
 
 
 def constraints_fast(model, q: np.ndarray):
@@ -100,53 +128,13 @@ def constraints_fast(model, q: np.ndarray):
     V = np.empty((N, 7), dtype=np.bool_)
     tilt = np.empty(N)
     joint = np.empty((N, 4))
-    _constraints_kernel(q, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)),
-                        float(model.s_min), float(model.s_max), float(model.b_min), float(model.b_max),
-                        float(model.gamma_max), V, tilt, joint)
+    _constraints_kernel(q, pack(model), V, tilt, joint)
     return V, tilt, joint
 
 
-@inline
-def _kci1(h, X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J):
-    """KCI = σ_min/σ_max of J_s_twist = ∂s/∂ν (= that of J_PM = J_s_twist⁻¹) at one pose, from first-order
-    jets along the four unit twists (the same jets as the tensor kernel); 0 where not finite."""
-    zero3 = (0.0, 0.0, 0.0)
-    for k in range(4):
-        wx = 1.0 if k == 1 else 0.0
-        wy = 1.0 if k == 2 else 0.0
-        wz = 1.0 if k == 3 else 0.0
-        X1 = _cross(wx, wy, wz, X0)
-        Y1 = _cross(wx, wy, wz, Y0)
-        _legs(h, 1.0 if k == 0 else 0.0, 0.0, X0, X1, zero3, Y0, Y1, zero3, a, ca, sa, l_cyl, l_pis, P, TH, S,
-              True)
-        for leg in range(4):
-            J[leg, k] = S[leg, 1]
-    for i in range(4):
-        for j in range(4):
-            if not np.isfinite(J[i, j]):
-                return 0.0
-    return _cond_ratio(J)
-
-
-@kernel
-def _kci_kernel(q, a, ca, sa, l_cyl, l_pis, out):
-    _, _, P, TH, S, J = _scratch()
-    for n in range(q.shape[0]):
-        X0, Y0, _ = _frame(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]), np.sin(q[n, 3]),
-                           np.cos(q[n, 3]))
-        out[n] = _kci1(q[n, 0], X0, Y0, a, ca, sa, l_cyl, l_pis, P, TH, S, J)
-
-
 def kci_fast(model, q: np.ndarray) -> np.ndarray:
+    """KCI (N,) of :func:`rpsp.kinematics.jacobians`, compiled (0 where not finite)."""
     q = np.ascontiguousarray(q, dtype=float)
     out = np.empty(q.shape[0])
-    _kci_kernel(q, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)), float(model.l_cyl),
-                float(model.l_pis), out)
+    _kci_kernel(q, pack(model), out)
     return out
-
-
-@kernel
-def _scratch():
-    """Per-kernel scratch of _cons1 and _kci1: V (1, 7), joint (1, 4), P, TH, S (legs' jets), J (4, 4)."""
-    return (np.zeros((1, 7), dtype=np.bool_), np.zeros((1, 4)), np.zeros((4, 3, 3, 3)), np.zeros((4, 2)),
-            np.zeros((4, 3)), np.zeros((4, 4)))

@@ -7,6 +7,7 @@ import functools
 
 import numpy as np
 
+from ._eig import sym_eig
 from ._numba import kernel
 
 
@@ -144,31 +145,7 @@ def _refine1(S, u, tol, max_iter, W):
             for a in range(3):
                 for b in range(3):
                     E[a, b] = Ht[a, b]
-                    Vv[a, b] = 1.0 if a == b else 0.0
-            for _sweep in range(50):
-                off = E[0, 1] ** 2 + E[0, 2] ** 2 + E[1, 2] ** 2
-                if off <= 1e-30 * (E[0, 0] ** 2 + E[1, 1] ** 2 + E[2, 2] ** 2) + 1e-300:
-                    break
-                for p in range(2):
-                    for q in range(p + 1, 3):
-                        if E[p, q] == 0.0:
-                            continue
-                        th = (E[q, q] - E[p, p]) / (2.0 * E[p, q])
-                        tt = (1.0 if th >= 0 else -1.0) / (abs(th) + np.sqrt(th * th + 1.0))
-                        cc = 1.0 / np.sqrt(tt * tt + 1.0)
-                        ss = tt * cc
-                        for k in range(3):
-                            x, z = E[k, p], E[k, q]
-                            E[k, p] = cc * x - ss * z
-                            E[k, q] = ss * x + cc * z
-                        for k in range(3):
-                            x, z = E[p, k], E[q, k]
-                            E[p, k] = cc * x - ss * z
-                            E[q, k] = ss * x + cc * z
-                        for k in range(3):
-                            x, z = Vv[k, p], Vv[k, q]
-                            Vv[k, p] = cc * x - ss * z
-                            Vv[k, q] = ss * x + cc * z
+            sym_eig(E, Vv, 3)
             wmax = max(abs(E[0, 0]), abs(E[1, 1]), abs(E[2, 2]))
             delta = 1e-8 * (wmax + gn) + 1e-300
             for a in range(3):

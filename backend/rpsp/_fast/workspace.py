@@ -6,50 +6,47 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import kernel
-from ._rotation import _frame
+from ._pack import pack
+from ._rotation import frame_values
 from .kinematics import _cons1, _kci1, _scratch
 
 
 @kernel
-def _grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis,
-                 geo, feas, kci):
+def _grid_kernel(hs, px, py, pz, p, geo, feas, kci):
     """Every constraint on the product grid hs × px × py × pz (sines and cosines per axis computed once):
     geo (every constraint but KCI), feas (all, KCI ≥ kci_min) and KCI (NaN where not geo) per point."""
-    cos_g = np.cos(gamma_max)
     sx, cx = np.sin(px), np.cos(px)
     sy, cy = np.sin(py), np.cos(py)
     sz, cz = np.sin(pz), np.cos(pz)
-    V, joint, P, TH, S, J = _scratch()
+    V, joint, J = _scratch()
     for i in range(hs.shape[0]):
         h = hs[i]
         for j in range(px.shape[0]):
             for m in range(py.shape[0]):
                 # cos(tilt) = cos φx·cos φy: the whole φz row violates eq. 96d (the same test as _cons1's)
-                tilted = min(1.0, max(-1.0, cy[m] * cx[j])) < cos_g
+                tilted = min(1.0, max(-1.0, cy[m] * cx[j])) < p.cos_gamma
                 for k in range(pz.shape[0]):
                     if tilted:
                         ok = False
                     else:
-                        X, Y, Z = _frame(sx[j], cx[j], sy[m], cy[m], sz[k], cz[k])
-                        ok, _, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint,
-                                          0, False)
+                        X, Y, Z = frame_values(sx[j], cx[j], sy[m], cy[m], sz[k], cz[k])
+                        ok, _, _ = _cons1(h, X, Y, Z, p, V, joint, 0, False)
                     geo[i, j, m, k] = ok
                     if ok:
-                        kc = _kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J)
+                        kc = _kci1(h, X, Y, p, J)
                         kci[i, j, m, k] = kc
-                        feas[i, j, m, k] = not (kc < kci_min)
+                        feas[i, j, m, k] = not (kc < p.kci_min)
                     else:
                         kci[i, j, m, k] = np.nan
                         feas[i, j, m, k] = False
 
 
 @kernel
-def _subcells_kernel(qc, step, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, kci_min, l_cyl, l_pis, feas):
+def _subcells_kernel(qc, step, p, feas):
     """Feasibility at the 2⁴ points qc[n] ± ¼·step per axis (offset bits h, φx, φy, φz, h most significant),
     generated here: no (N, 16, 4) pose array (a fresh array of that size costs more in page faults here than
     the constraints)."""
-    cos_g = np.cos(gamma_max)
-    V, joint, P, TH, S, J = _scratch()
+    V, joint, J = _scratch()
     # sin(φ ± δ) = sin φ cos δ ± cos φ sin δ, cos(φ ± δ) = cos φ cos δ ∓ sin φ sin δ with δ = ¼ step: three
     # sine/cosine pairs per cell instead of 48
     cdx, sdx = np.cos(0.25 * step[1]), np.sin(0.25 * step[1])
@@ -64,32 +61,19 @@ def _subcells_kernel(qc, step, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max,
             gx = 1.0 if (o >> 2) & 1 else -1.0
             gy = 1.0 if (o >> 1) & 1 else -1.0
             gz = 1.0 if o & 1 else -1.0
-            X, Y, Z = _frame(sx0 * cdx + gx * cx0 * sdx, cx0 * cdx - gx * sx0 * sdx,
-                             sy0 * cdy + gy * cy0 * sdy, cy0 * cdy - gy * sy0 * sdy,
-                             sz0 * cdz + gz * cz0 * sdz, cz0 * cdz - gz * sz0 * sdz)
-            ok, _, _ = _cons1(h, X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, 0, False)
-            if ok and kci_min > 0:
-                ok = not (_kci1(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S, J) < kci_min)
+            X, Y, Z = frame_values(sx0 * cdx + gx * cx0 * sdx, cx0 * cdx - gx * sx0 * sdx,
+                                   sy0 * cdy + gy * cy0 * sdy, cy0 * cdy - gy * sy0 * sdy,
+                                   sz0 * cdz + gz * cz0 * sdz, cz0 * cdz - gz * sz0 * sdz)
+            ok, _, _ = _cons1(h, X, Y, Z, p, V, joint, 0, False)
+            if ok and p.kci_min > 0:
+                ok = not (_kci1(h, X, Y, p, J) < p.kci_min)
             feas[n, o] = ok
 
 
-def subcells_feasible(model, qc: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """(N, 16) bool: every constraint at the 16 points qc ± ¼·step (offset o: bit 3 h, 2 φx, 1 φy, 0 φz set
-    → +¼; the order of ``np.meshgrid(*[[-¼, ¼]]*4, indexing="ij")``)."""
-    qc = np.ascontiguousarray(qc, dtype=float)
-    out = np.empty((qc.shape[0], 16), dtype=np.bool_)
-    _subcells_kernel(qc, np.ascontiguousarray(step, dtype=float), float(model.a), float(np.cos(model.alpha)),
-                     float(np.sin(model.alpha)), float(model.s_min), float(model.s_max), float(model.b_min),
-                     float(model.b_max), float(model.gamma_max), float(model.kci_min), float(model.l_cyl),
-                     float(model.l_pis), out)
-    return out
-
-
 @kernel
-def _violation_grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max, gamma_max, V, viol):
+def _violation_grid_kernel(hs, px, py, pz, p, V, viol):
     """On the product grid (flattened, h slowest): V (n, 7) violated constraints and the violation
     measure (0 where geometrically feasible, else ≥ 1e-12), for the report of a geometrically empty design."""
-    cos_g = np.cos(gamma_max)
     joint = np.zeros((1, 4))
     n = 0
     for i in range(hs.shape[0]):
@@ -98,11 +82,19 @@ def _violation_grid_kernel(hs, px, py, pz, a, ca, sa, s_min, s_max, b_min, b_max
             for m in range(py.shape[0]):
                 sy, cy = np.sin(py[m]), np.cos(py[m])
                 for k in range(pz.shape[0]):
-                    X, Y, Z = _frame(sx, cx, sy, cy, np.sin(pz[k]), np.cos(pz[k]))
-                    ok, _, ex = _cons1(hs[i], X, Y, Z, a, ca, sa, s_min, s_max, b_min, b_max, cos_g, V, joint, n,
-                                       False, True)
+                    X, Y, Z = frame_values(sx, cx, sy, cy, np.sin(pz[k]), np.cos(pz[k]))
+                    ok, _, ex = _cons1(hs[i], X, Y, Z, p, V, joint, n, False, True)
                     viol[n] = 0.0 if ok else max(ex, 1e-12)
                     n += 1
+
+
+def subcells_feasible(model, qc: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """(N, 16) bool: every constraint at the 16 points qc ± ¼·step (offset o: bit 3 h, 2 φx, 1 φy, 0 φz set
+    → +¼; the order of ``np.meshgrid(*[[-¼, ¼]]*4, indexing="ij")``)."""
+    qc = np.ascontiguousarray(qc, dtype=float)
+    out = np.empty((qc.shape[0], 16), dtype=np.bool_)
+    _subcells_kernel(qc, np.ascontiguousarray(step, dtype=float), pack(model), out)
+    return out
 
 
 def grid_violations(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray):
@@ -111,9 +103,7 @@ def grid_violations(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: n
     V = np.empty((n, 7), dtype=np.bool_)
     viol = np.empty(n)
     f = [np.ascontiguousarray(x, dtype=float) for x in (hs, px, py, pz)]
-    _violation_grid_kernel(*f, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)),
-                           float(model.s_min), float(model.s_max), float(model.b_min), float(model.b_max),
-                           float(model.gamma_max), V, viol)
+    _violation_grid_kernel(*f, pack(model), V, viol)
     return V, viol
 
 
@@ -124,7 +114,5 @@ def grid_constraints(model, hs: np.ndarray, px: np.ndarray, py: np.ndarray, pz: 
     feas = np.empty(shape, dtype=np.bool_)
     kci = np.empty(shape, dtype=np.float32)
     f = [np.ascontiguousarray(x, dtype=float) for x in (hs, px, py, pz)]
-    _grid_kernel(*f, float(model.a), float(np.cos(model.alpha)), float(np.sin(model.alpha)), float(model.s_min),
-                 float(model.s_max), float(model.b_min), float(model.b_max), float(model.gamma_max),
-                 float(model.kci_min), float(model.l_cyl), float(model.l_pis), geo, feas, kci)
+    _grid_kernel(*f, pack(model), geo, feas, kci)
     return geo, feas, kci
