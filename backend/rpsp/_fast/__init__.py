@@ -14,7 +14,7 @@ arguments (:mod:`._pack`), the compile decorators and numba's presence (:mod:`._
 Each kernel runs the numpy reference's arithmetic per pose in registers; it is not a second model: each is
 tested equal to its numpy reference (``backend="numpy"`` where the public function takes one). The kernels
 import nothing from the modules they accelerate. Without numba ``HAVE_NUMBA`` is False and the callers take
-their numpy paths.
+their numpy paths (tests/rpsp/test_fast.py runs the core so and compares with the compiled results).
 """
 
 from __future__ import annotations
