@@ -10,6 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from rpsp_services.errors import (InvalidInput, JobConflict, JobNotFound, JobNotReady, ServiceUnavailable,
                                   TooManyJobs)
+from rpsp_services.jsonable import finite
 
 log = logging.getLogger("rpsp_api")
 
@@ -20,8 +21,6 @@ def _detail(status: int, detail, headers: dict | None = None) -> JSONResponse:
 
 def _clean_input(value, depth: int = 0):
     """An error's echoed input, JSON-safe (NaN/inf -> None) and short (long lists elided)."""
-    from rpsp_services.evaluation import finite
-
     v = finite(jsonable_encoder(value, custom_encoder={float: lambda x: x}))
     if isinstance(v, list) and len(v) > 8:
         return v[:8] + [f"... {len(v) - 8} more"]

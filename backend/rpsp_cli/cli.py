@@ -4,7 +4,7 @@ print the OpenAPI document, reproduce the report.
 ``evaluate``, ``optimize`` and ``sweep`` call the core directly (no server), after validating their options
 as the API validates the same request: its request models (``rpsp_api.schemas``), its limits
 (``rpsp_services.Settings`` from the environment, checked by ``rpsp_api``'s own functions) and the services'
-check with the core (``rpsp_services.evaluation``). Bad input of any command exits with code 2 and one line
+check with the core (``rpsp_services.job_specs``). Bad input of any command exits with code 2 and one line
 on stderr, ``rpsp <command>: <option>: <reason>``. Progress bars (whole iterations, designs or report
 stages) go to stderr, results to stdout (or ``--out FILE``).
 """
@@ -306,7 +306,7 @@ def _job(args, kind: str, **fields) -> dict:
     (``rpsp_services.Settings``, from the environment), then the services' check with the core."""
     from rpsp_api.routes.jobs import _check_limits
     from rpsp_api.schemas import OptimizeJob, SweepJob
-    from rpsp_services.evaluation import validate_job_spec
+    from rpsp_services.job_specs import validate_job_spec
 
     data = {"kind": kind, "resolution": args.resolution, "preset": args.preset, **fields}
     if args.params is not None:
@@ -342,7 +342,8 @@ def cmd_evaluate(args) -> int:
     from rpsp.objectives import evaluate_design
     from rpsp_api.deps import check_resolution
     from rpsp_api.schemas import EvaluateRequest
-    from rpsp_services.evaluation import build_model, finite, resolve
+    from rpsp_services.jsonable import finite
+    from rpsp_services.specs import build_model, resolve
 
     req = _validated(EvaluateRequest, {"design": _design(args), "resolution": args.resolution})
     _checked(check_resolution, _settings(), req.resolution)
@@ -367,13 +368,11 @@ def cmd_optimize(args) -> int:
                 **({"bounds": {k: v for k, v in (("a", args.a_bounds), ("alpha", args.alpha_bounds)) if v}}
                    if args.a_bounds or args.alpha_bounds else {}))
     _out_file(args.out)
-    from rpsp.optimize import DesignProblem, run_optimizer
-    from rpsp_services.runner import _base_design, hv_reference, job_bounds, optimize_result
+    from rpsp.optimize import run_optimizer
+    from rpsp_services.job_specs import make_problem
+    from rpsp_services.results import optimize_result
 
-    base = _base_design(spec)
-    problem = DesignProblem(preset=base["preset"], params=base["params"] or None, resolution=spec["resolution"],
-                            bounds={k: tuple(v) for k, v in job_bounds(spec).items()},
-                            hv_ref=tuple(float(x) for x in hv_reference(spec)), processes=args.processes)
+    problem = make_problem(spec, processes=args.processes)
     bar = _bar(int(spec["iterations"]), spec["algorithm"], "it")
 
     def callback(fraction, hv, info):
@@ -400,7 +399,8 @@ def cmd_sweep(args) -> int:
     spec = _job(args, "sweep", n_a=args.n_a, n_alpha=args.n_alpha)
     _out_file(args.out)
     from rpsp_services.evaluation import compute_evaluations
-    from rpsp_services.runner import _row, hv_reference, pareto_of, sweep_designs
+    from rpsp_services.job_specs import hv_reference, sweep_designs
+    from rpsp_services.results import design_row, pareto_of
 
     designs = sweep_designs(spec)
     rows: list = [None] * len(designs)
@@ -409,7 +409,7 @@ def cmd_sweep(args) -> int:
         futs = {pool.submit(compute_evaluations, [d], spec["resolution"]): i for i, d in enumerate(designs)}
         for f in as_completed(futs):
             i = futs[f]
-            rows[i] = _row({**f.result()[0], "a": designs[i]["a"], "alpha": designs[i]["alpha"]})
+            rows[i] = design_row({**f.result()[0], "a": designs[i]["a"], "alpha": designs[i]["alpha"]})
             bar.update(1)
     pareto, hv, ref = pareto_of(rows, hv_reference(spec))
     _emit({"kind": "sweep", "n_a": spec["n_a"], "n_alpha": spec["n_alpha"], "resolution": spec["resolution"],

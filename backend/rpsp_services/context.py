@@ -2,22 +2,29 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .cache import MemoryCache, RedisCache
+from .cache import Cache, MemoryCache, RedisCache
+from .celery_conf import make_celery
 from .config import Settings
 from .errors import ServiceUnavailable
-from .executor import CeleryExecutor, InProcessExecutor
+from .evaluation import warm_process
+from .executor import CeleryExecutor, Executor, InProcessExecutor
+from .jobs import JobStore, MemoryJobStore, RedisJobStore
 from .redis_policy import log_memory_warnings
-from .jobs import MemoryJobStore, RedisJobStore
 from .runner import JobRunner
+from .watchdog import Watchdog
+
+if TYPE_CHECKING:
+    import redis
 
 
-def make_redis(settings: Settings, url: str | None = None):
+def make_redis(settings: Settings, url: str | None = None) -> redis.Redis:
     """A redis-py client of ``url`` (default ``settings.redis_url``) with short timeouts and a single quick
     retry (reconnects after a Redis restart, fails in about a second when Redis is down)."""
-    import redis
+    import redis  # Redis mode only: the embedded mode (and every pool process it spawns) never loads it
     from redis.backoff import ConstantBackoff
     from redis.retry import Retry
 
@@ -28,22 +35,21 @@ def make_redis(settings: Settings, url: str | None = None):
 
 @dataclass
 class Services:
+    """One mode's services: the cache, the job store, the job executor and the runner over them; in Redis
+    mode the client of the job store's Redis and the watchdog; the pool of synchronous requests."""
+
     settings: Settings
-    cache: Any
-    store: Any
-    executor: Any
+    cache: Cache
+    store: JobStore
+    executor: Executor
     runner: JobRunner
-    redis: Any = None
-    sync_executor: Any = None
-    watchdog: Any = None
+    redis: redis.Redis | None = None
+    sync_executor: InProcessExecutor | None = None
+    watchdog: Watchdog | None = None
 
     def warm_up(self) -> str:
         """Compile/load every kernel in this process and start and warm both process pools, so the first
         request costs what a later one does; returns a one-line report with the duration."""
-        import time
-
-        from .evaluation import warm_process
-
         t0 = time.perf_counter()
         warm_process()
         n = self.executor.warm_up()
@@ -55,8 +61,6 @@ class Services:
         """Redis mode: start the :class:`~rpsp_services.watchdog.Watchdog` thread (idempotent)."""
         if self.redis is None or self.watchdog is not None:
             return
-        from .watchdog import Watchdog
-
         self.watchdog = Watchdog(self.store, self.executor, self.runner, self.settings.watchdog_timeout_s).start()
 
     def sync_compute(self, designs: list[dict], resolution: Any) -> list[dict]:
@@ -90,7 +94,7 @@ class Services:
                 pass
 
 
-def build_services(settings: Settings, celery_app=None, executor=None) -> Services:
+def build_services(settings: Settings, celery_app=None, executor: Executor | None = None) -> Services:
     """Embedded mode without ``redis_url``; Redis cache/store and Celery executor with it. Inside a worker,
     pass its ``celery_app`` so chunk tasks are published on the worker's own connection."""
     if settings.redis_url:
@@ -101,8 +105,6 @@ def build_services(settings: Settings, celery_app=None, executor=None) -> Servic
         store = RedisJobStore(r, settings.key_prefix, settings.job_ttl_s)
         if executor is None:
             if celery_app is None:
-                from .celery_conf import make_celery
-
                 celery_app = make_celery(settings)
             executor = CeleryExecutor(celery_app)
     else:

@@ -15,12 +15,33 @@ import multiprocessing
 import threading
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import Any, Protocol
 
 from . import evaluation as ev
 from .errors import ServiceUnavailable, StoreFull
 
 log = logging.getLogger("rpsp_services.executor")
+
+
+class JobSteps(Protocol):
+    """The runner's steps an executor schedules (:class:`rpsp_services.runner.JobRunner`)."""
+
+    def run_job(self, job_id: str, owner: str | None = None) -> None: ...
+    def run_chunk(self, job_id: str, index: int) -> None: ...
+
+
+class Executor(Protocol):
+    """Where the runner's steps run (:class:`InProcessExecutor`, :class:`CeleryExecutor`) and where design
+    evaluations are computed (``compute``: design specs -> JSON evaluations, in order)."""
+
+    kind: str
+
+    def submit_job(self, runner: JobSteps, job_id: str) -> None: ...
+    def submit_chunks(self, runner: JobSteps, job_id: str, indices: list[int]) -> None: ...
+    def compute(self, designs: list[dict], resolution: Any) -> list[dict]: ...
+    def warm_up(self) -> int: ...
+    def ping(self) -> None: ...
+    def shutdown(self) -> None: ...
 
 
 class InProcessExecutor:
@@ -51,10 +72,10 @@ class InProcessExecutor:
                 self._pool = ProcessPoolExecutor(self.processes, mp_context=multiprocessing.get_context("spawn"))
             return self._pool
 
-    def submit_job(self, runner, job_id: str) -> None:
+    def submit_job(self, runner: JobSteps, job_id: str) -> None:
         self._threads("jobs").submit(runner.run_job, job_id)
 
-    def submit_chunks(self, runner, job_id: str, indices: list[int]) -> None:
+    def submit_chunks(self, runner: JobSteps, job_id: str, indices: list[int]) -> None:
         pool = self._threads("chunks")
         for i in indices:
             pool.submit(runner.run_chunk, job_id, i)
@@ -119,10 +140,10 @@ class CeleryExecutor:
         except (OperationalError, OSError, ConnectionError) as exc:
             raise ServiceUnavailable(f"Celery broker unavailable: {exc}") from exc
 
-    def submit_job(self, runner, job_id: str) -> None:
+    def submit_job(self, runner: JobSteps, job_id: str) -> None:
         self._send("rpsp.run_job", [job_id])
 
-    def submit_chunks(self, runner, job_id: str, indices: list[int]) -> None:
+    def submit_chunks(self, runner: JobSteps, job_id: str, indices: list[int]) -> None:
         for i in indices:
             self._send("rpsp.run_chunk", [job_id, int(i)])
 

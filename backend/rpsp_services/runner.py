@@ -22,97 +22,24 @@ import os
 import socket
 import threading
 import uuid
+from datetime import datetime, timezone
 
-import numpy as np
+from rpsp.optimize import run_optimizer
 
-from . import evaluation as ev
 from .cache import Cache
+from .config import Settings
 from .errors import InvalidInput, ServiceError, ServiceUnavailable
-from .jobs import CANCELLED, FAILED, SUCCEEDED, TERMINAL
+from .evaluation import evaluate_cached
+from .executor import Executor
+from .job_specs import base_design, hv_reference, job_designs, make_problem
+from .jobs import CANCELLED, FAILED, SUCCEEDED, TERMINAL, JobStore
+from .results import design_row, failed_row, optimize_result, pareto_of
 
 log = logging.getLogger("rpsp_services.runner")
-
-OBJECTIVES = ("inv_volume", "gamma_pt")
-#: hypervolume reference point (1/V_T in 1/(m·rad³), Γ_pt) unless a job gives ``hv_ref``: beyond every
-#: non-empty design of the default box (1/V_T ~ 7-100, Γ_pt ~ 1.5-13), fixed so fronts compare across jobs
-DEFAULT_HV_REF = (200.0, 20.0)
 
 
 class LeaseHeld(ServiceError):
     """Another live worker owns this optimize job (a duplicate delivery): retry later."""
-
-
-def _base_design(spec: dict) -> dict:
-    from rpsp.model import PRESETS
-
-    preset = spec.get("preset") or "default"
-    p = PRESETS.get(preset, PRESETS["default"])
-    params = spec.get("params") or {}
-    lo, hi = params.get("a_min", p["a_min"]), params.get("a_max", p["a_max"])
-    a = p["a"]
-    try:
-        if not (float(lo) <= a <= float(hi)):  # params moved the a range: any design inside it
-            a = 0.5 * (float(lo) + float(hi))
-    except (TypeError, ValueError):
-        pass  # the core names the bad a_min/a_max
-    return {"a": a, "alpha": p["alpha"], "preset": preset, "params": params}
-
-
-def job_bounds(spec: dict) -> dict:
-    base = _base_design(spec)
-    model = ev.build_model(base, ("body",))
-    b = {"a": [float(model.a_min), float(model.a_max)], "alpha": [0.0, math.pi / 2]}
-    b.update({k: [float(v[0]), float(v[1])] for k, v in (spec.get("bounds") or {}).items() if v is not None})
-    return b
-
-
-def sweep_designs(spec: dict) -> list[dict]:
-    """The sweep's grid, a-major: ``n_a`` values of a times ``n_alpha`` values of alpha, bounds inclusive."""
-    b = job_bounds(spec)
-    base = _base_design(spec)
-    a_vals = np.linspace(b["a"][0], b["a"][1], int(spec["n_a"]))
-    al_vals = np.linspace(b["alpha"][0], b["alpha"][1], int(spec["n_alpha"]))
-    return [dict(base, a=float(a), alpha=float(al)) for a in a_vals for al in al_vals]
-
-
-def job_designs(spec: dict) -> list[dict]:
-    if spec["kind"] == "sweep":
-        return sweep_designs(spec)
-    if spec["kind"] == "evaluate_batch":
-        return [{"a": d["a"], "alpha": d["alpha"], "preset": d.get("preset") or "default",
-                 "params": d.get("params") or {}} for d in spec["designs"]]
-    raise ValueError(f"kind: {spec['kind']!r} has no design list")
-
-
-def _objectives(v: dict) -> list[float] | None:
-    """(inv_volume, gamma_pt) of a non-empty design, else None."""
-    if v.get("empty"):
-        return None
-    f = [v.get(k) for k in OBJECTIVES]
-    if any(x is None or not math.isfinite(x) for x in f):
-        return None
-    return [float(x) for x in f]
-
-
-def pareto_of(rows: list[dict], ref=None) -> tuple[list[dict], float | None, list | None]:
-    """Non-dominated rows (objectives minimised, empty workspaces excluded) and their hypervolume."""
-    from rpsp.optimize import hypervolume, nondominated
-
-    feas = [(r, f) for r in rows if (f := _objectives(r)) is not None]
-    if not feas:
-        return [], 0.0, None if ref is None else [float(x) for x in ref]
-    F = np.array([f for _, f in feas])
-    idx = np.asarray(nondominated(F), dtype=int)
-    front = sorted((feas[i][0] for i in idx), key=lambda r: (r["inv_volume"], r["gamma_pt"]))
-    hv = float(hypervolume(F[idx], ref)) if ref is not None else None
-    pareto = [{"a": r["a"], "alpha": r["alpha"], "inv_volume": r["inv_volume"], "gamma_pt": r["gamma_pt"]}
-              for r in front]
-    return pareto, hv, None if ref is None else [float(x) for x in ref]
-
-
-def hv_reference(spec: dict) -> np.ndarray:
-    """The job's hypervolume reference point (``spec["hv_ref"]`` or :data:`DEFAULT_HV_REF`)."""
-    return np.asarray(spec.get("hv_ref") or DEFAULT_HV_REF, dtype=float)
 
 
 #: starts of one chunk after which it is failed instead of run again (each start beyond the first means its
@@ -126,20 +53,11 @@ def _is_time_limit(exc: BaseException) -> bool:
     return any(c.__name__ == "SoftTimeLimitExceeded" for c in type(exc).__mro__)
 
 
-def _failed_row(d: dict, reason: str) -> dict:
-    """The row of a design that could not be evaluated: no objectives (never on a front), the reason."""
-    return {"a": float(d["a"]), "alpha": float(d["alpha"]), "inv_volume": None, "gamma_pt": None,
-            "empty": None, "failed": True, "error": reason, "cached": False}
-
-
-def _row(v: dict) -> dict:
-    keep = ("a", "alpha", "inv_volume", "gamma_pt", "volume", "n_feasible", "kci_max", "empty",
-            "empty_reason", "infeasibility", "cached")
-    return {k: v.get(k) for k in keep if k in v}
-
-
 class JobRunner:
-    def __init__(self, store, cache: Cache, executor, settings) -> None:
+    """Every step of every job kind: ``submit``/``cancel`` (API side), ``run_job``, ``run_chunk`` and
+    ``finalize`` (wherever the executor runs them)."""
+
+    def __init__(self, store: JobStore, cache: Cache, executor: Executor, settings: Settings) -> None:
         self.store = store
         self.cache = cache
         self.executor = executor
@@ -215,7 +133,7 @@ class JobRunner:
             if attempt > MAX_CHUNK_ATTEMPTS:  # it killed its worker (or hit the hard time limit) every time
                 reason = (f"not evaluated: chunk {index} was started {attempt - 1} times and never finished "
                           "(its worker was killed or hit the hard time limit each time)")
-                rows = [_failed_row(d, reason) for d in part]
+                rows = [failed_row(d, reason) for d in part]
             else:
                 rows = self._evaluate_rows(part, spec.get("resolution", "standard"))
             n_done = self.store.set_chunk_result(job_id, index, rows)
@@ -236,19 +154,19 @@ class JobRunner:
         rows: list[dict] = []
         for j, d in enumerate(part):
             try:
-                v = ev.evaluate_cached([d], resolution, self.cache, compute=self.executor.compute)[0]
-                rows.append(_row(v))
+                v = evaluate_cached([d], resolution, self.cache, compute=self.executor.compute)[0]
+                rows.append(design_row(v))
             except ServiceUnavailable:
                 raise
             except Exception as exc:
                 if _is_time_limit(exc):
                     limit = getattr(self.settings, "chunk_soft_time_limit_s", None)
-                    rows.append(_failed_row(d, f"evaluation exceeded the chunk time limit ({limit} s)"))
-                    rows += [_failed_row(x, f"not evaluated: the chunk time limit ({limit} s) was spent on "
+                    rows.append(failed_row(d, f"evaluation exceeded the chunk time limit ({limit} s)"))
+                    rows += [failed_row(x, f"not evaluated: the chunk time limit ({limit} s) was spent on "
                                             f"the design before it") for x in part[j + 1:]]
                     break
                 log.exception("design %s failed", {k: d.get(k) for k in ("a", "alpha")})
-                rows.append(_failed_row(d, f"{exc.__class__.__name__}: {exc}"))
+                rows.append(failed_row(d, f"{exc.__class__.__name__}: {exc}"))
         return rows
 
     def finalize(self, job_id: str) -> None:
@@ -284,8 +202,6 @@ class JobRunner:
 
     # ---- optimize ----------------------------------------------------------------------------------
     def _run_optimize(self, job_id: str, spec: dict, owner: str) -> None:
-        from rpsp.optimize import DesignProblem, run_optimizer
-
         ttl = self.settings.lease_ttl_s
         if not self.store.acquire_lease(job_id, owner, ttl):
             raise LeaseHeld(job_id)
@@ -303,19 +219,18 @@ class JobRunner:
         try:
             if not self.store.mark_running(job_id, "optimising"):
                 return
-            base = _base_design(spec)
+            base = base_design(spec)
             resolution = spec.get("resolution", "standard")
             counts = {"hits": 0, "misses": 0}
 
             def evaluate_fn(pairs):
                 designs = [dict(base, a=float(a), alpha=float(al)) for a, al in pairs]
-                values = ev.evaluate_cached(designs, resolution, self.cache, compute=self.executor.compute)
+                values = evaluate_cached(designs, resolution, self.cache, compute=self.executor.compute)
                 for v in values:
                     counts["hits" if v["cached"] else "misses"] += 1
                 return values  # DesignProblem reads the cached dicts (Mapping) as it reads DesignEvaluation
 
-            problem = make_problem(DesignProblem, base, resolution, job_bounds(spec), evaluate_fn,
-                                   hv_ref=hv_reference(spec))
+            problem = make_problem(spec, evaluate_fn)
 
             def callback(fraction, value, info):
                 it = info.get("iteration") if isinstance(info, dict) else None
@@ -342,39 +257,10 @@ class JobRunner:
                 pass
 
 
-def make_problem(DesignProblem, base: dict, resolution, bounds: dict, evaluate_fn, hv_ref=None):
-    return DesignProblem(preset=base["preset"], params=base["params"] or None, resolution=resolution,
-                         bounds={k: tuple(v) for k, v in bounds.items()}, evaluate_fn=evaluate_fn,
-                         hv_ref=None if hv_ref is None else tuple(float(x) for x in hv_ref))
-
-
-def optimize_result(res, problem, counts: dict, spec: dict) -> dict:
-    from rpsp.optimize import hypervolume
-
-    X = np.asarray(res.X, dtype=float).reshape(-1, 2)
-    F = np.asarray(res.F, dtype=float).reshape(len(X), -1)
-    feas = np.asarray(res.feasible if getattr(res, "feasible", None) is not None else np.ones(len(X), bool))
-    pareto = [{"a": float(x[0]), "alpha": float(x[1]), "inv_volume": float(f[0]), "gamma_pt": float(f[1])}
-              for x, f, ok in zip(X, F, feas) if ok]
-    pareto.sort(key=lambda r: (r["inv_volume"], r["gamma_pt"]))
-    ref = getattr(problem, "hv_ref", None)
-    hv = float(hypervolume(F[feas], ref)) if ref is not None and feas.any() else (0.0 if ref is not None else None)
-    return {"kind": "optimize", "algorithm": spec["algorithm"], "pareto": pareto, "hypervolume": hv,
-            "hv_ref": None if ref is None else [float(x) for x in np.asarray(ref).ravel()],
-            "evaluations": int(res.evaluations), "iterations": int(getattr(res, "iterations", 0)),
-            "cache_hits": counts["hits"], "cache_misses": counts["misses"],
-            "history": [[int(e), None if h is None else float(h)] for e, h in getattr(res, "history", [])],
-            "seed": int(spec.get("seed", 0)), "population": int(spec["population"]),
-            "resolution": spec.get("resolution", "standard")}
-
-
 def _elapsed(job: dict) -> float:
-    from datetime import datetime
-
+    """Seconds since the job started (or was created); 0.0 when its record has no usable time."""
     try:
         start = datetime.fromisoformat(job["started_at"] or job["created_at"])
-        from datetime import timezone
-
         return (datetime.now(timezone.utc) - start).total_seconds()
     except Exception:
         return 0.0

@@ -44,7 +44,7 @@ PAIRS = {"s_min": {"s_min", "s_max"}, "s_max": {"s_min", "s_max"}, "b_min": {"b_
 
 def _drop_bad_pairs(d: dict) -> None:
     from rpsp.model import make_model
-    from rpsp_services.evaluation import field_of
+    from rpsp_services.specs import field_of
 
     params = d.get("params")
     while isinstance(params, dict) and params:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from rpsp.model import make_model
 from rpsp.objectives import orientation_slice
-from rpsp_services import evaluation
+from rpsp_services import slices
 from rpsp_services.cache import MemoryCache
 from rpsp_services.errors import InvalidInput
 
@@ -86,7 +86,7 @@ def test_slice_nan_h_is_refused(client):
                                            (1.9, 3, ("body", "n_phi")), (1.9, 200, ("body", "n_phi"))])
 def test_core_value_error_becomes_invalid_input_at_the_field(h, n_phi, loc):
     with pytest.raises(InvalidInput) as e:
-        evaluation.workspace_slice(DESIGN, h, n_phi, MemoryCache(10))
+        slices.workspace_slice(DESIGN, h, n_phi, MemoryCache(10))
     assert e.value.loc == loc and e.value.message.startswith(loc[-1] + ":")
 
 

@@ -72,7 +72,7 @@ def test_sweep_survives_redis_restart_at_20_percent(redis_factory, stack_factory
     assert len(grid) == N * N
 
     # spot-check rows against direct core evaluations (every 37th design covers the whole grid)
-    from rpsp_services.runner import sweep_designs
+    from rpsp_services.job_specs import sweep_designs
 
     designs = sweep_designs({"kind": "sweep", "n_a": N, "n_alpha": N})
     res_std = resolve_resolution("standard")

@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from rpsp_services import evaluation
+from rpsp_services import evaluation, slices, specs
 
 from ..deps import ServicesDep, SettingsDep, check_max, check_resolution, default_resolution, default_within
 from ..schemas import Evaluation, EvaluateRequest, ParametersResponse, WorkspaceSlice, WorkspaceSliceRequest
@@ -25,10 +25,10 @@ def workspace(req: WorkspaceSliceRequest, services: ServicesDep, settings: Setti
     served from the cache when known."""
     default_within(req, "n_phi", settings.max_n_phi)
     check_max(("body", "n_phi"), "max_n_phi", req.n_phi, settings.max_n_phi, "n_phi")
-    return evaluation.workspace_slice(req.design.model_dump(), req.h, req.n_phi, services.cache)
+    return slices.workspace_slice(req.design.model_dump(), req.h, req.n_phi, services.cache)
 
 
 @router.get("/parameters", response_model=ParametersResponse)
 def parameters():
     """Every model parameter with its unit and description, and the presets' values."""
-    return evaluation.parameters_table()
+    return specs.parameters_table()

@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from rpsp_services import evaluation
+from rpsp_services import mechanics
 
 from ..deps import SettingsDep, check_max, default_within
 from ..schemas import (ForwardDynamicsRequest, ForwardDynamicsResponse, InverseDynamicsRequest,
@@ -24,7 +24,7 @@ def inverse(req: InverseDynamicsRequest, settings: SettingsDep):
     """Actuator forces (N), stroke rates, powers (W), singular instants and constraint violations along a
     trajectory."""
     _check(req, settings)
-    return evaluation.inverse_dynamics(req.design.model_dump(), req.trajectory.model_dump(), req.n_samples)
+    return mechanics.inverse_dynamics(req.design.model_dump(), req.trajectory.model_dump(), req.n_samples)
 
 
 @router.post("/forward", response_model=ForwardDynamicsResponse)
@@ -33,5 +33,5 @@ def forward(req: ForwardDynamicsRequest, settings: SettingsDep):
     _check(req, settings)
     default_within(req, "t_end", settings.max_t_end)
     check_max(("body", "t_end"), "max_t_end", req.t_end, settings.max_t_end, "t_end (s)")
-    return evaluation.forward_dynamics(req.design.model_dump(), req.trajectory.model_dump(), req.t_end,
+    return mechanics.forward_dynamics(req.design.model_dump(), req.trajectory.model_dump(), req.t_end,
                                        req.n_samples, max_wall_s=settings.max_forward_wall_s)

@@ -3,7 +3,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request
-from rpsp_services import evaluation
+from rpsp_services import job_specs
 
 from ..deps import (ClientDep, ServicesDep, SettingsDep, check_max, check_resolution, default_resolution,
                     default_within)
@@ -41,7 +41,7 @@ def create_job(job: JobRequest, request: Request, services: ServicesDep, setting
     """Start an optimize, sweep or evaluate_batch job; poll its status_url."""
     _check_limits(job, settings)
     spec = job.model_dump(mode="json")
-    evaluation.validate_job_spec(spec)  # bad params/bounds/resolution -> 422 now, not a failed job later
+    job_specs.validate_job_spec(spec)  # bad params/bounds/resolution -> 422 now, not a failed job later
     rec = services.runner.submit(spec, client=client)
     base = str(request.url_for("status", job_id=rec["id"]).path)
     return {"id": rec["id"], "status_url": base, "result_url": base + "/result"}

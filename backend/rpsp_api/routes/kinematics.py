@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from rpsp_services import evaluation
+from rpsp_services import mechanics
 
 from ..deps import SettingsDep, check_max
 from ..schemas import InverseKinematicsRequest, InverseKinematicsResponse
@@ -13,4 +13,4 @@ router = APIRouter(prefix="/kinematics", tags=["kinematics"])
 def inverse(req: InverseKinematicsRequest, settings: SettingsDep):
     """Strokes, slider offsets, KCI and constraint violations of a design at each pose."""
     check_max(("body", "poses"), "max_poses", len(req.poses), settings.max_poses, "number of poses")
-    return evaluation.inverse_kinematics(req.design.model_dump(), req.poses)
+    return mechanics.inverse_kinematics(req.design.model_dump(), req.poses)
