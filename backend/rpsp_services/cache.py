@@ -11,7 +11,7 @@ import json
 import logging
 import threading
 from collections import OrderedDict
-from typing import Any, Iterable, Protocol
+from typing import Any, Protocol
 
 from .errors import ServiceUnavailable, StoreFull, redis_errors
 
@@ -123,8 +123,3 @@ class RedisCache:
 
 
 __all__ = ["Cache", "MemoryCache", "RedisCache", "ServiceUnavailable"]
-
-
-def chunked(seq: list, size: int) -> Iterable[list]:
-    for i in range(0, len(seq), size):
-        yield seq[i:i + size]

@@ -1,6 +1,6 @@
 """Settings shared by the API, the worker and the CLI (pydantic-settings; read from the environment).
 
-Nothing here is read at import time: build a :class:`Settings` (or call :func:`get_settings`) when needed.
+Nothing here is read at import time: build a :class:`Settings` when needed.
 Environment variables: ``REDIS_URL`` (no prefix; unset = embedded mode), ``RPSP_API_TOKEN``,
 ``RPSP_CORS_ORIGINS`` (comma-separated) and ``RPSP_<FIELD>`` for every other field (e.g. ``RPSP_MAX_POSES``).
 """
@@ -8,7 +8,6 @@ Environment variables: ``REDIS_URL`` (no prefix; unset = embedded mode), ``RPSP_
 from __future__ import annotations
 
 import os
-from functools import lru_cache
 
 from pydantic import AliasChoices, Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -89,9 +88,3 @@ class Settings(BaseSettings):
     @property
     def cors_origin_list(self) -> list[str]:
         return [o.strip() for o in self.cors_origins.split(",") if o.strip()]
-
-
-@lru_cache(maxsize=1)
-def get_settings() -> Settings:
-    """The process's settings from the environment (cached; tests pass their own :class:`Settings`)."""
-    return Settings()
