@@ -4,7 +4,8 @@ print the OpenAPI document, reproduce the report.
 ``evaluate``, ``optimize`` and ``sweep`` call the core directly (no server), after validating their options
 as the API validates the same request: its request models (``rpsp_api.schemas``), its limits
 (``rpsp_services.Settings`` from the environment, checked by ``rpsp_api``'s own functions) and the services'
-check with the core (``rpsp_services.job_specs``). Bad input of any command exits with code 2 and one line
+check with the core (``rpsp_services.job_specs``). ``sweep`` is the core's :func:`rpsp.objectives.sweep` on
+the job's grid; its rows are the service's. Bad input of any command exits with code 2 and one line
 on stderr, ``rpsp <command>: <option>: <reason>``. Progress bars (whole iterations, designs or report
 stages) go to stderr, results to stdout (or ``--out FILE``).
 """
@@ -393,24 +394,28 @@ def cmd_optimize(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    """A sweep job (``POST /api/v1/jobs``, kind sweep) run here in a process pool, a bar over the designs."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
+    """A sweep job (``POST /api/v1/jobs``, kind sweep) run here by the core's sweep in a process pool, a bar
+    over the designs. Every design is evaluated (no mirror copies), so each row is the design's own
+    evaluation, as in the job's result."""
     spec = _job(args, "sweep", n_a=args.n_a, n_alpha=args.n_alpha)
     _out_file(args.out)
-    from rpsp_services.evaluation import compute_evaluations
-    from rpsp_services.job_specs import hv_reference, sweep_designs
+    from rpsp.objectives.design_sweep import MAX_SWEEP_DESIGNS, sweep
+    from rpsp_services.evaluation import evaluation_dict
+    from rpsp_services.job_specs import base_design, hv_reference, job_bounds
     from rpsp_services.results import design_row, pareto_of
 
-    designs = sweep_designs(spec)
-    rows: list = [None] * len(designs)
-    with _bar(len(designs), "sweep", "design") as bar, \
-            ProcessPoolExecutor(min(args.processes or os.cpu_count() or 1, len(designs))) as pool:
-        futs = {pool.submit(compute_evaluations, [d], spec["resolution"]): i for i, d in enumerate(designs)}
-        for f in as_completed(futs):
-            i = futs[f]
-            rows[i] = design_row({**f.result()[0], "a": designs[i]["a"], "alpha": designs[i]["alpha"]})
-            bar.update(1)
+    n = spec["n_a"] * spec["n_alpha"]
+    if n > MAX_SWEEP_DESIGNS:  # RPSP_MAX_SWEEP_DESIGNS may allow more than the core's sweep does
+        raise UsageError(LIMIT_OPTIONS["max_sweep_designs"], f"{n} designs exceed the core sweep's cap "
+                                                             f"MAX_SWEEP_DESIGNS = {MAX_SWEEP_DESIGNS}")
+    base, b = base_design(spec), job_bounds(spec)
+    with _bar(n, "sweep", "design") as bar:
+        res = sweep(spec["n_a"], spec["n_alpha"], spec["resolution"], preset=base["preset"],
+                    params=base["params"] or None, bounds=(b["a"], b["alpha"]),
+                    processes=min(args.processes or os.cpu_count() or 1, n), use_symmetry=False,
+                    progress=lambda fraction: bar.update(round(fraction * n) - bar.n))
+    rows = [design_row({**evaluation_dict(ev), "a": float(res.a[k // spec["n_alpha"]]),
+                        "alpha": float(res.alpha[k % spec["n_alpha"]])}) for k, ev in enumerate(res.evaluations)]
     pareto, hv, ref = pareto_of(rows, hv_reference(spec))
     _emit({"kind": "sweep", "n_a": spec["n_a"], "n_alpha": spec["n_alpha"], "resolution": spec["resolution"],
            "pareto": pareto, "hypervolume": hv, "hv_ref": ref, "evaluations": len(rows), "grid": rows}, args.out)
@@ -445,10 +450,8 @@ def cmd_reproduce(args) -> int:
         raise UsageError("--out", f"cannot create {out!r} ({exc.strerror or exc})") from None
     if not os.access(out, os.W_OK):
         raise UsageError("--out", f"directory {out!r} is not writable")
-    try:
-        from rpsp.report import STAGES, reproduce
-    except ImportError as exc:
-        raise UsageError("", f"the report module is not available (rpsp.report: {exc})") from None
+    from rpsp.report import STAGES, reproduce
+
     ends, acc = [], 0.0
     for _, share in STAGES:
         acc += share
