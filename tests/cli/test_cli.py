@@ -50,11 +50,29 @@ def test_optimize_with_progress_bar(tmp_path):
 
 
 def test_sweep(tmp_path):
+    """The job's grid, each row the design's own evaluation (mirror pairs alpha <-> pi/2 - alpha included)."""
+    from rpsp_services.evaluation import compute_evaluations
+    from rpsp_services.job_specs import sweep_designs
+    from rpsp_services.results import design_row
+
     out = tmp_path / "sweep.json"
-    r = run("sweep", "--n-a", "2", "--n-alpha", "2", "--resolution", "6x6", "--processes", "1", "--out", str(out))
+    r = run("sweep", "--n-a", "2", "--n-alpha", "3", "--resolution", "6x6", "--processes", "2", "--out", str(out))
     assert r.returncode == 0, r.stderr
     assert "sweep" in r.stderr
-    assert len(json.loads(out.read_text())["grid"]) == 4
+    res = json.loads(out.read_text())
+    designs = sweep_designs({"kind": "sweep", "n_a": 2, "n_alpha": 3})
+    direct = compute_evaluations(designs, {"n_h": 6, "n_phi": 6})
+    assert res["grid"] == [design_row({**v, "a": d["a"], "alpha": d["alpha"]}) for d, v in zip(designs, direct)]
+    assert (res["n_a"], res["n_alpha"], res["evaluations"]) == (2, 3, 6) and res["hv_ref"] == [200.0, 20.0]
+
+
+def test_sweep_beyond_the_core_cap_exit_2():
+    import os
+
+    env = {**os.environ, "RPSP_MAX_SWEEP_DESIGNS": "50000"}
+    r = subprocess.run([RPSP, "sweep", "--n-a", "250", "--n-alpha", "200"], capture_output=True, text=True,
+                       timeout=120, stdin=subprocess.DEVNULL, env=env)
+    assert r.returncode == 2 and "MAX_SWEEP_DESIGNS = 40000" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_openapi_prints_the_document():
