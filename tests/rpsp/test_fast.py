@@ -73,7 +73,7 @@ def test_without_numba_the_numpy_paths_give_the_compiled_results(tmp_path):
     if not _fast.HAVE_NUMBA:
         pytest.skip("numba not installed: the whole suite runs the numpy paths")
     script = inspect.getsource(_compute).replace("def _compute(", "def compute(") + _SCRIPT
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, check=False)
     assert run.returncode == 0, run.stderr[-3000:]
     numpy_paths = pickle.loads(bytes.fromhex(run.stdout.strip().splitlines()[-1]))
     compiled = _compute(evaluate_constraints, dynamics_terms, leg_power_tensor, maximise_power, evaluate_design,
@@ -89,9 +89,7 @@ def test_without_numba_the_numpy_paths_give_the_compiled_results(tmp_path):
         for k, v in ref.items():
             if k == "max_residual":  # a convergence diagnostic: both converged, not to the same last digits
                 assert (v is None) == (got[k] is None) and (v is None or max(v, got[k]) < 1e-7), (key, v, got[k])
-            elif isinstance(v, float):
-                assert_close(got[k], v, rtol=1e-9, atol=1e-12, what=f"{key}: {k}")
-            elif isinstance(v, list) and v and all(isinstance(x, float) for x in v):
+            elif isinstance(v, float) or (isinstance(v, list) and v and all(isinstance(x, float) for x in v)):
                 assert_close(got[k], v, rtol=1e-9, atol=1e-12, what=f"{key}: {k}")
             else:
                 assert got[k] == v, f"{key}: {k}: {got[k]!r} != {v!r}"
@@ -100,7 +98,7 @@ def test_without_numba_the_numpy_paths_give_the_compiled_results(tmp_path):
 
 def test_the_kernels_import_nothing_from_the_modules_they_accelerate():
     code = "import sys, rpsp._fast; print(' '.join(sorted(m for m in sys.modules if m.startswith('rpsp'))))"
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
     assert run.returncode == 0, run.stderr[-3000:]
     loaded = set(run.stdout.split())
     assert {"rpsp._fast.kinematics", "rpsp._fast.dynamics", "rpsp._fast.power", "rpsp._fast.workspace"} <= loaded
