@@ -2,7 +2,7 @@
 
 ``nondominated`` is the non-dominated filter every front goes through: the design sweep
 (:mod:`rpsp.objectives.design_sweep`), the optimisers (:mod:`rpsp.optimize`, which re-exports both names),
-the service's job results and the explorer. Pareto dominance: ``a`` dominates ``b`` when ``a <= b`` in
+and the service's job results. Pareto dominance: ``a`` dominates ``b`` when ``a <= b`` in
 every objective and ``a < b`` in at least one. Exact duplicates do not dominate each other, so every copy
 of a non-dominated point is kept.
 
