@@ -103,3 +103,47 @@ def test_the_kernels_import_nothing_from_the_modules_they_accelerate():
     loaded = set(run.stdout.split())
     assert {"rpsp._fast.kinematics", "rpsp._fast.dynamics", "rpsp._fast.power", "rpsp._fast.workspace"} <= loaded
     assert loaded - {"rpsp", "rpsp.model"} == {m for m in loaded if m.startswith("rpsp._fast")}, loaded
+
+
+_WARM_SCRIPT = r"""
+import numpy as np
+from rpsp import _fast
+from rpsp._fast import _eig, dynamics, kinematics, power, workspace
+
+
+def signatures():
+    return {f"{mod.__name__}.{k}": len(v.signatures) for mod in (_eig, dynamics, kinematics, power, workspace)
+            for k, v in vars(mod).items() if hasattr(v, "signatures") and hasattr(v, "py_func")}
+
+
+_fast.warmup()
+warm = signatures()
+from rpsp.dynamics import dynamics_terms, leg_power_tensor
+from rpsp.kinematics import evaluate_constraints
+from rpsp.model import make_model
+from rpsp.objectives import evaluate_design, resolve_resolution
+
+m = make_model(0.83, 0.46)
+q = np.array([[1.9, 0.05, -0.03, 0.1], [1.8, -0.1, 0.2, 0.3]])
+evaluate_constraints(m, q)
+dynamics_terms(m, q, q, q)
+leg_power_tensor(m, q)
+for design in [(0.83, 0.46), (1.464, 0.325)]:
+    evaluate_design(make_model(*design), resolve_resolution("coarse"))
+after = signatures()
+cold = sorted(k for k, n in warm.items() if n == 0 and (k.endswith("_kernel") or k.endswith("_coeffs")))
+print(len(cold), {k: (warm[k], n) for k, n in after.items() if n != warm[k]}, cold)
+"""
+
+
+def test_the_warm_up_compiles_what_the_public_paths_run():
+    """The worker and the API report ready after the warm-up: no public path may compile a kernel after it
+    (a kernel called with other argument types, e.g. a read-only array, compiles again, ~10 s)."""
+    from rpsp import _fast
+    if not _fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    run = subprocess.run([sys.executable, "-c", _WARM_SCRIPT], capture_output=True, text=True, timeout=600,
+                         check=False)
+    assert run.returncode == 0, run.stderr[-3000:]
+    # the kernels Python calls are compiled by the warm-up, and nothing compiles after it
+    assert run.stdout.split() == ["0", "{}", "[]"], run.stdout
