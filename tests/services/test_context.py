@@ -35,3 +35,17 @@ def test_embedded_mode_wiring():
         assert s.watchdog is None
     finally:
         s.close()
+
+
+def test_every_implementation_has_its_protocols_members():
+    from rpsp_services.cache import RedisCache
+    from rpsp_services.executor import CeleryExecutor
+    from rpsp_services.jobs import RedisJobStore
+
+    for proto, classes in ((Cache, (MemoryCache, RedisCache)), (JobStore, (MemoryJobStore, RedisJobStore)),
+                           (Executor, (InProcessExecutor, CeleryExecutor))):
+        members = {n for n in vars(proto) if not n.startswith("_")} | set(proto.__annotations__)
+        assert len(members) >= 6, proto
+        for cls in classes:
+            missing = sorted(n for n in members if not hasattr(cls, n))
+            assert missing == [], f"{cls.__name__} lacks {missing} of {proto.__name__}"
