@@ -1,3 +1,6 @@
+"""Designs: evaluate one design's objectives (V_T, Γ_pt, through the cache), the parameter table and presets, and
+the workspace slice at one heave."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter

@@ -1,3 +1,6 @@
+"""Dynamics: inverse dynamics (actuator forces and powers along a trajectory) and forward dynamics (those forces
+replayed open-loop)."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter

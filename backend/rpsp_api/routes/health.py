@@ -1,3 +1,5 @@
+"""Health: the service and its backing services (cache, job store, executor) answer; 503 when one does not."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter

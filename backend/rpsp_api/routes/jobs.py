@@ -1,3 +1,6 @@
+"""Jobs: create (optimize, sweep, evaluate_batch; 202 with the status and result URLs), list, status, cancel,
+result."""
+
 from __future__ import annotations
 
 from typing import Annotated

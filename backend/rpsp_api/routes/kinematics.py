@@ -1,3 +1,6 @@
+"""Kinematics: inverse kinematics of a design at many poses (strokes, slider offsets, KCI, feasibility,
+violations)."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter
