@@ -68,17 +68,6 @@ def stop_api(proc: subprocess.Popen) -> None:
         pass
 
 
-@pytest.hookimpl(wrapper=True, tryfirst=True)
-def pytest_collection_modifyitems(config, items):
-    """The browser module is one scenario on one page (load → pose → job → front → motion → compare →
-    disconnect): whatever order pytest-randomly gives, its tests run in file order, in the slots it gave them."""
-    yield  # after every other hook, pytest-randomly's shuffle included
-    slots = [i for i, it in enumerate(items) if it.module.__name__.endswith("test_explorer_browser")]
-    ordered = sorted((items[i] for i in slots), key=lambda it: it.location[1])
-    for i, it in zip(slots, ordered):
-        items[i] = it
-
-
 @pytest.fixture(scope="session")
 def shots_dir() -> Path:
     SHOTS.mkdir(parents=True, exist_ok=True)

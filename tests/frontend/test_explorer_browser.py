@@ -1,8 +1,12 @@
 """The explorer in a real browser (Debian's Chromium via Playwright) against the real API.
 
-One page is shared by the tests of this module, in order: load → h slider → infeasible pose → job from the
-page → front selection (dropdown and a click on a 3D front sphere) → motion. Measured figures (first render,
-slider → scene latency) are printed, not asserted. Screenshots go to tests/_screenshots/.
+One page (the module's ``page`` fixture: opening one takes tens of seconds) serves every test of this module,
+in any order and alone: each test establishes what it needs on that page through idempotent helpers —
+``ensure_front`` runs the small job from the page (once per session) and loads its front, ``show_h`` puts the
+pose on a known heave, ``drop_motion`` unloads a motion — and a test that makes the pose infeasible resets it.
+The page load is observed once, as the fixture opens the page (first render, Pose tab, canvas), and asserted
+by the load test. Measured figures (first render, slider → scene latency) are printed, not asserted.
+Screenshots go to tests/_screenshots/.
 """
 
 from __future__ import annotations
@@ -86,12 +90,31 @@ def set_slider(page, value: float, index: int = 0) -> None:
     box.press("Enter")
 
 
+#: true once the Pose tab shows a pose whose heave (m) starts with the argument (3 decimals)
+POSE_AT = ("t => [...document.querySelectorAll('div')].some(d => d.innerText && "
+           "d.innerText.startsWith('pose q = [' + t))")
+
+
+def show_h(page, h: float) -> None:
+    """Set the pose's heave to ``h`` (m) with the h slider; wait until the Pose tab shows it."""
+    set_slider(page, h)
+    page.wait_for_function(POSE_AT, arg=f"{h:.3f}", timeout=15_000)
+
+
+def fill_inputs(page, pairs) -> None:
+    """Type each (label, value) into the number box of that label and send it (Enter)."""
+    for label, value in pairs:
+        inp = page.get_by_label(label, exact=True)
+        inp.fill(value)
+        inp.press("Enter")
+
+
 JOB_RE = r"job\s+([0-9a-zA-Z_-]+)\s*:\s*(succeeded|failed|cancelled) — progress: (\d+) %"
 
 
-def run_job_and_wait(page, timeout_ms: int = 150_000) -> float:
+def run_job_and_wait(page, timeout_ms: int = 150_000) -> tuple[float, str]:
     """Click 'Run job' and wait until the panel reports a terminal state of the *new* job; it must be
-    'succeeded' at 100 %. Returns the wall time (s)."""
+    'succeeded' at 100 %. Returns the wall time (s) and the job's id."""
     old = re.search(JOB_RE, page.evaluate("() => document.body.innerText"))
     old_id = old.group(1) if old else ""
     t0 = time.perf_counter()
@@ -102,7 +125,7 @@ def run_job_and_wait(page, timeout_ms: int = 150_000) -> float:
     wall = time.perf_counter() - t0
     m = re.search(JOB_RE, page.evaluate("() => document.body.innerText"))
     assert m.group(2) == "succeeded" and m.group(3) == "100", m.group(0)
-    return wall
+    return wall, m.group(1)
 
 
 def open_tab(page, name: str) -> None:
@@ -110,8 +133,36 @@ def open_tab(page, name: str) -> None:
     time.sleep(0.3)
 
 
+def load(page, explorer, shots_dir) -> dict:
+    """Open the explorer and observe the page as it loads: the time from ``goto`` to a non-blank 3D canvas
+    (s; None if it stayed blank for 30 s), the Pose tab's text and the canvas a second later (screenshot
+    01_loaded.png). Then let the session finish its start-up (Table I evaluated): every test starts on a
+    loaded page."""
+    t0 = time.perf_counter()
+    page.goto(explorer.url)
+    page.wait_for_selector("canvas", timeout=30_000)
+    first_render = None
+    while time.perf_counter() - t0 < 30:
+        if canvas_pixels(page).std() > 12:
+            first_render = time.perf_counter() - t0
+            break
+        time.sleep(0.1)
+    open_tab(page, "Pose")
+    text = markdown_text(page, "pose q = [")
+    time.sleep(1.0)
+    img = canvas_pixels(page)
+    page.screenshot(path=str(shots_dir / "01_loaded.png"))
+    st = session(explorer).state
+    deadline = time.time() + 120
+    while time.time() < deadline and not st.table_i:
+        time.sleep(0.2)
+    return {"first_render_s": first_render, "pose_text": text, "canvas": img}
+
+
 @pytest.fixture(scope="module")
-def page(browser, explorer):
+def page(browser, explorer, shots_dir):
+    """The module's one page, loaded (``page.loaded``: what :func:`load` saw), console errors collected in
+    ``page.console_errors``; ``page.front_job`` is :func:`ensure_front`'s record once it ran."""
     ctx = browser.new_context(viewport={"width": 1400, "height": 900})
     pg = ctx.new_page()
     pg.console_errors = []
@@ -121,29 +172,61 @@ def page(browser, explorer):
             pg.console_errors.append(msg.text)
     pg.on("console", on_console)
     pg.on("pageerror", lambda exc: pg.console_errors.append(f"pageerror: {exc}"))
+    pg.front_job = None
+    pg.loaded = load(pg, explorer, shots_dir)
     yield pg
     ctx.close()
 
 
-def test_page_loads_renders_and_has_no_console_errors(page, explorer, shots_dir):
-    t0 = time.perf_counter()
-    page.goto(explorer.url)
-    page.wait_for_selector("canvas", timeout=30_000)
-    first_render = None
-    while time.perf_counter() - t0 < 30:
-        img = canvas_pixels(page)
-        if img.std() > 12:
-            first_render = time.perf_counter() - t0
-            break
-        time.sleep(0.1)
-    assert first_render is not None, "the 3D canvas stayed blank for 30 s"
-    print(f"\n[measure] first render (page.goto → non-blank 3D canvas): {first_render:.2f} s")
-    open_tab(page, "Pose")
-    text = markdown_text(page, "pose q = [")
-    assert "feasible" in text
-    time.sleep(1.0)
-    img = canvas_pixels(page)
-    page.screenshot(path=str(shots_dir / "01_loaded.png"))
+#: the small optimise job the front tests start from the page (mogeo, coarse, seed 0 as the panel has them;
+#: the panel's default bounds, which the sweep test narrows)
+SMALL_JOB = (("Population", "6"), ("Iterations", "2"), ("a from (m)", "0.45"), ("a to (m)", "1.5"),
+             ("α from (rad)", "0"), ("α to (rad)", "1.5708"))
+
+
+def ensure_front(page, explorer, shots_dir) -> dict:
+    """The small job (``SMALL_JOB``) run from the page to 100 % and its front loaded into the page's session.
+    The first call per session runs it (and checks the progress bar at 100 % and its front shown, screenshot
+    04_job_done.png); later calls return that record: {session, job_id, wall_s, ran_now}."""
+    s = session(explorer)
+    rec = page.front_job
+    if rec is not None and rec["session"] is s:
+        return dict(rec, ran_now=False)
+    open_tab(page, "Jobs")
+    if s.panels.jobs.dd_algo.value != "mogeo":  # the sweep test leaves "sweep"
+        page.get_by_role("combobox", name="Algorithm").click()
+        page.get_by_role("option", name="mogeo", exact=True).click()
+    fill_inputs(page, SMALL_JOB)
+    wall, job_id = run_job_and_wait(page)
+    bar = page.get_by_role("progressbar").first
+    if bar.count():
+        assert float(bar.get_attribute("aria-valuenow") or 100) == pytest.approx(100, abs=0.5)
+    page.screenshot(path=str(shots_dir / "04_job_done.png"))
+    # the front of the finished job is loaded into this session (not a front shown before it)
+    st = s.state
+    deadline = time.time() + 20
+    while time.time() < deadline and not (st.front and job_id[:8] in st.front_title):
+        time.sleep(0.2)
+    assert st.front and job_id[:8] in st.front_title, f"the finished job's front was not loaded ({st.front_title})"
+    page.front_job = {"session": s, "job_id": job_id, "wall_s": wall}
+    return dict(page.front_job, ran_now=True)
+
+
+def drop_motion(s) -> None:
+    """No motion loaded in session ``s``: if one is, select the design again (a design selection drops the
+    motion, which belonged to the previous model)."""
+    st = s.state
+    if st.motion is not None:
+        s.set_design(st.a, st.alpha, st.selected_eval)
+    assert st.motion is None
+
+
+def test_page_loads_renders_and_has_no_console_errors(page):
+    seen = page.loaded
+    assert seen["first_render_s"] is not None, "the 3D canvas stayed blank for 30 s"
+    print(f"\n[measure] first render (page.goto → non-blank 3D canvas): {seen['first_render_s']:.2f} s")
+    assert "feasible" in seen["pose_text"]
+    img = seen["canvas"]
     assert img.std() > 20, f"3D canvas nearly uniform (std {img.std():.1f})"
     # the manipulator is drawn: its cylinders' blue is on screen
     blue = ((img[..., 2] > 150) & (img[..., 0] < 90)).sum()
@@ -153,14 +236,12 @@ def test_page_loads_renders_and_has_no_console_errors(page, explorer, shots_dir)
 
 def test_h_slider_updates_strokes_to_the_endpoint_values(page, explorer, api_url, shots_dir):
     open_tab(page, "Pose")
+    show_h(page, 1.95)  # the initial heave, on the slider's 5 mm grid (a reset pose's need not be)
     before = pose_panel(page)
     q0, s0, _ = parse_pose(before)
     target = round(q0[0] + 0.03, 3)
     t0 = time.perf_counter()
-    set_slider(page, target)
-    page.wait_for_function(
-        "t => [...document.querySelectorAll('div')].some(d => d.innerText && d.innerText.startsWith('pose q = [' + t))",
-        arg=f"{target:.3f}", timeout=15_000)
+    show_h(page, target)
     latency = time.perf_counter() - t0
     print(f"\n[measure] h slider moved → updated strokes on the page: {latency * 1000:.0f} ms")
     # slider → scene: the first screenshot of the canvas that differs from the one before the move
@@ -171,10 +252,7 @@ def test_h_slider_updates_strokes_to_the_endpoint_values(page, explorer, api_url
         pass
     print(f"[measure] h slider moved → changed 3D canvas (screenshot polling, ~0.3 s resolution): "
           f"{(time.perf_counter() - t0) * 1000:.0f} ms")
-    set_slider(page, target)
-    page.wait_for_function(
-        "t => [...document.querySelectorAll('div')].some(d => d.innerText && d.innerText.startsWith('pose q = [' + t))",
-        arg=f"{target:.3f}", timeout=15_000)
+    show_h(page, target)
     lat = session(explorer).state.timings["pose_latency_s"]
     print(f"[measure] server side: API call + scene update per pose, median {np.median(lat) * 1000:.0f} ms "
           f"over {len(lat)} updates")
@@ -188,8 +266,16 @@ def test_h_slider_updates_strokes_to_the_endpoint_values(page, explorer, api_url
     page.screenshot(path=str(shots_dir / "02_h_slider.png"))
 
 
+def reset_pose(page) -> None:
+    page.get_by_role("button", name="Reset pose").click()
+    page.wait_for_function("() => !document.body.innerText.includes('INFEASIBLE')", timeout=15_000)
+
+
 def test_infeasible_pose_turns_legs_red_and_names_the_constraint(page, explorer, shots_dir):
     open_tab(page, "Pose")
+    st = session(explorer).state
+    if "INFEASIBLE" in pose_panel(page) or any(bad_legs(st.last_ik, st.model)):
+        reset_pose(page)  # no red leg before
     red_before = red_pixels(canvas_pixels(page))
     set_slider(page, 2.6)  # h = 2.6 m: every stroke beyond s_max (2.2 m)
     page.get_by_text("INFEASIBLE").first.wait_for(timeout=15_000)
@@ -200,34 +286,25 @@ def test_infeasible_pose_turns_legs_red_and_names_the_constraint(page, explorer,
     page.screenshot(path=str(shots_dir / "03_infeasible.png"))
     red_after = red_pixels(img)
     assert red_after > red_before + 300, (red_before, red_after)
-    st = session(explorer).state
     assert all(bad_legs(st.last_ik, st.model))
-    page.get_by_role("button", name="Reset pose").click()
-    page.wait_for_function("() => !document.body.innerText.includes('INFEASIBLE')", timeout=15_000)
+    reset_pose(page)
 
 
 def test_job_started_from_the_page_reaches_100_percent(page, explorer, shots_dir):
-    open_tab(page, "Jobs")
-    for label, value in (("Population", "6"), ("Iterations", "2")):
-        inp = page.get_by_label(label, exact=True)
-        inp.fill(value)
-        inp.press("Enter")
-    wall = run_job_and_wait(page)
-    print(f"\n[measure] mogeo 6x2 coarse job from the page: {wall:.1f} s to 100 %")
-    bar = page.get_by_role("progressbar").first
-    if bar.count():
-        assert float(bar.get_attribute("aria-valuenow") or 100) == pytest.approx(100, abs=0.5)
-    page.screenshot(path=str(shots_dir / "04_job_done.png"))
-    # the front of the finished job is loaded into this session
-    deadline = time.time() + 20
-    while time.time() < deadline and not session(explorer).state.front:
-        time.sleep(0.2)
+    """The job's checks (succeeded at 100 %, progress bar, its front loaded) are ensure_front's, made right
+    after the job, in whichever test first needed it."""
+    job = ensure_front(page, explorer, shots_dir)
+    print(f"\n[measure] mogeo 6x2 coarse job from the page: {job['wall_s']:.1f} s to 100 %"
+          + ("" if job["ran_now"] else " (run by an earlier test on this page)"))
     assert session(explorer).state.front, "the finished job's front was not loaded"
 
 
 def test_selecting_a_front_design_changes_the_manipulator(page, explorer, shots_dir):
+    ensure_front(page, explorer, shots_dir)
     s = session(explorer)
     st = s.state
+    if (st.a, st.alpha) == (0.99, 0.70):  # the design this test selects must not be selected already
+        s.set_design(0.83, 0.46)
     open_tab(page, "Design")
     before_img = canvas_pixels(page)
     before = (st.a, st.alpha)
@@ -271,10 +348,9 @@ def _project(cam, p, w, h):
 
 
 def test_clicking_a_sphere_of_the_3d_front_selects_that_design(page, explorer, shots_dir):
+    ensure_front(page, explorer, shots_dir)
     s = session(explorer)
     st = s.state
-    if len(st.front) < 1:
-        pytest.skip("no front")
     # pick a front point different from the selected design
     k = next((i for i, p in enumerate(st.front) if (p["a"], p["alpha"]) != (st.a, st.alpha)), None)
     if k is None:
@@ -299,6 +375,7 @@ def test_clicking_a_sphere_of_the_3d_front_selects_that_design(page, explorer, s
 
 def test_a_failing_click_shows_its_error(page, explorer):
     """Work behind a click runs on the session's executor: its exception reaches the page."""
+    drop_motion(session(explorer))
     open_tab(page, "Motion")
     page.get_by_role("combobox", name="Trajectory").click()
     page.get_by_role("option", name="uploaded CSV").click()
@@ -310,10 +387,17 @@ def test_a_failing_click_shows_its_error(page, explorer):
 
 
 def test_motion_loads_forces_and_plays(page, explorer, shots_dir):
+    s = session(explorer)
+    drop_motion(s)
     open_tab(page, "Motion")
+    if s.panels.motion.dd_traj.value != "paper (eq. 98)":
+        page.get_by_role("combobox", name="Trajectory").click()
+        page.get_by_role("option", name="paper (eq. 98)").click()
     page.get_by_role("button", name="Load motion").click()
     page.get_by_text(re.compile(r"samples over")).first.wait_for(timeout=60_000)
-    s = session(explorer)
+    deadline = time.time() + 60  # the text stays on the page after a motion is dropped: wait for this one
+    while time.time() < deadline and s.state.motion is None:
+        time.sleep(0.1)
     assert s.state.motion is not None and len(s.state.motion["t"]) == 120
     page.get_by_role("button", name="Play").click()
     time.sleep(1.5)
@@ -358,7 +442,7 @@ def test_sweep_overlay_workspace_slice_and_compare(page, explorer, shots_dir):
     assert page.console_errors == [], page.console_errors
 
 
-def test_a_closed_page_shuts_its_session_down(browser, explorer):
+def test_a_closed_page_shuts_its_session_down(page, browser, explorer):
     """A second page gets its own session; closing it closes that session: its executor refuses work and
     none of its threads (pose, timer, executor workers) survives. The first page's session is untouched."""
     first = session(explorer)
