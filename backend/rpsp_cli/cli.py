@@ -412,7 +412,7 @@ def cmd_sweep(args) -> int:
     with _bar(n, "sweep", "design") as bar:
         res = sweep(spec["n_a"], spec["n_alpha"], spec["resolution"], preset=base["preset"],
                     params=base["params"] or None, bounds=(b["a"], b["alpha"]),
-                    processes=min(args.processes or os.cpu_count() or 1, n), use_symmetry=False,
+                    processes=min(args.processes or os.cpu_count() or 1, n),
                     progress=lambda fraction: bar.update(round(fraction * n) - bar.n))
     rows = [design_row({**evaluation_dict(ev), "a": float(res.a[k // spec["n_alpha"]]),
                         "alpha": float(res.alpha[k % spec["n_alpha"]])}) for k, ev in enumerate(res.evaluations)]

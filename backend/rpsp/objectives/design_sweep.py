@@ -89,14 +89,15 @@ def _mirror(ev: DesignEvaluation, alpha: float, model_key: str) -> DesignEvaluat
 def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
           params: Mapping[str, Any] | None = None, bounds: Sequence[Sequence[float]] | None = None,
           processes: int | None = None, progress: Callable[[float], Any] | None = None, D: float = 1.0,
-          convention: str = "twist", volume_mode: str = "4d", use_symmetry: bool | None = None) -> SweepResult:
+          convention: str = "twist", volume_mode: str = "4d", use_symmetry: bool = False) -> SweepResult:
     """Evaluate every design of an n_a × n_alpha grid (:func:`design_grid`) over ``bounds`` and find the
     exact Pareto front.
 
-    With the twist convention and an α grid symmetric about π/4, only one design of each mirror pair
-    (a, α) ↔ (a, π/2 − α) is computed and the other copies it (:func:`mirror_sources`; ``use_symmetry=False``
-    computes both). The two are one machine turned 90° about z (docs/model.md, "Frames and geometry"), but
-    a copy is not the other design's own evaluation: V_T is the volume in the ZYX Euler angles (h, φx, φy,
+    Every design is its own evaluation. ``use_symmetry=True`` (an α grid symmetric about π/4 only) computes
+    one design of each mirror pair (a, α) ↔ (a, π/2 − α) and copies it to the other (:func:`mirror_sources`),
+    halving the work, for a screening where a few per cent of V_T do not matter: the two are one machine
+    turned 90° about z (docs/model.md, "Frames and geometry"), but a copy is not the other design's own
+    evaluation: V_T is the volume in the ZYX Euler angles (h, φx, φy,
     φz), whose volume element the quarter turn does not preserve (it preserves cos φy·dφ), and the lattice
     is not mapped onto itself. Measured for (0.6, 0.3) against (0.6, π/2 − 0.3): V_T differs by 2.3 % at
     ``coarse`` and 2.5 % at 48×72 (the cos φy-weighted volumes agree to 0.05 %), Γ_pt by the discretisation
@@ -126,8 +127,8 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
     make_model(a_hi, al_hi, preset=preset, params=params)
     A, AL = design_grid(n_a, n_alpha, ((a_lo, a_hi), (al_lo, al_hi)))
     sources = mirror_sources(n_alpha, (al_lo, al_hi))
-    if use_symmetry is None:
-        use_symmetry = sources is not None and convention == "twist"
+    if use_symmetry and convention != "twist":
+        raise ValueError("use_symmetry: the mirror copy holds for the twist convention only")
     if use_symmetry and sources is None:
         raise ValueError("use_symmetry: the alpha grid must be symmetric about pi/4 (bounds.alpha lo + hi = pi/2)")
     src = sources if use_symmetry else np.arange(n_alpha)

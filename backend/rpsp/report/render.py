@@ -12,6 +12,12 @@ from .paper import PAPER_TABLE_I, PAPER_TABLE_II, num
 DESIGNS = ("mogeo_1", "mogeo_2", "mopso_1", "mopso_2", "non_optimal")
 
 
+def _computed(sw: dict) -> str:
+    """How many of the sweep's designs were evaluated (the rest, with ``use_symmetry``, copied from their mirror)."""
+    n = sw["n"][0] * sw["n"][1]
+    return ("every design evaluated" if sw["n_computed"] >= n
+            else f"{sw['n_computed']} computed, the rest copied from their mirror (a, π/2 − α)")
+
 def _n(x, fmt="{:.4g}") -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
@@ -270,7 +276,7 @@ def render_html(R: dict, figs: dict[str, str]) -> str:
                     f"<td>{len(v['F'])}</td><td>{_n(v['hv'], '{:.4g}')}</td><td>{_pct(v['hv_ratio'])}</td>"
                     f"<td>{_n(v['igd'], '{:.3g}')}</td><td>{v['wall_s']:.1f}</td></tr>")
     s.append(f"<p>Exact front: sweep of {fr['sweep']['n'][0]}×{fr['sweep']['n'][1]} designs over a ∈ [0.45, 1.5] m, "
-             f"α ∈ [0, π/2] ({fr['sweep']['n_computed']} computed, the rest mirrored (a, π/2 − α); "
+             f"α ∈ [0, π/2] ({_computed(fr['sweep'])}; "
              f"{fr['sweep']['n_empty']} empty; {fr['sweep']['wall_s']:.1f} s); {len(fr['sweep']['front'])} non-dominated "
              f"designs. Optimisers: population {st['opt_population']} × {st['opt_iterations']} iterations, seed "
              f"{st['opt_seed']} (published: MOGEO 200 × 1000, MOPSO 100; the paper ran 500 iterations). "

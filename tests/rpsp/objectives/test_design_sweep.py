@@ -47,7 +47,7 @@ def counted(monkeypatch):
 
 @pytest.mark.parametrize("n_alpha, computed", [(4, 2), (5, 3)])
 def test_a_symmetric_sweep_evaluates_only_the_non_mirrored_half(counted, n_alpha, computed):
-    r = sweep(2, n_alpha, RES, bounds=((0.7, 0.9), (0.0, math.pi / 2)), processes=1)
+    r = sweep(2, n_alpha, RES, bounds=((0.7, 0.9), (0.0, math.pi / 2)), processes=1, use_symmetry=True)
     assert len(counted) == 2 * computed == r.n_computed
     A, AL = design_grid(2, n_alpha, ((0.7, 0.9), (0.0, math.pi / 2)))
     assert sorted(counted) == sorted((float(a), float(AL[j])) for a in A for j in range(computed))
@@ -63,7 +63,7 @@ def test_a_sweep_off_the_symmetry_evaluates_every_design(counted):
     r = sweep(2, 3, RES, bounds=((0.7, 0.9), (0.1, 1.2)), processes=1)
     assert len(counted) == 6 == r.n_computed and not r.mirrored.any()
     counted.clear()
-    r = sweep(1, 4, RES, bounds=((0.8, 0.8), (0.0, math.pi / 2)), processes=1, use_symmetry=False)
+    r = sweep(1, 4, RES, bounds=((0.8, 0.8), (0.0, math.pi / 2)), processes=1)  # symmetric grid: still exact
     assert len(counted) == 4 and not r.mirrored.any()
     with pytest.raises(ValueError, match="use_symmetry"):
         sweep(1, 3, RES, bounds=((0.8, 0.8), (0.1, 1.2)), processes=1, use_symmetry=True)

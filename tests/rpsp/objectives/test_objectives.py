@@ -278,7 +278,7 @@ def test_lambda_slice_and_orientation_workspace():
 def test_sweep_symmetry_pareto_and_progress():
     seen = []
     r = sweep(3, 5, resolution={"n_h": 8, "n_phi": 12}, params=NOKCI, bounds=((0.5, 0.8), (0.0, math.pi / 2)),
-              processes=2, progress=seen.append)
+              processes=2, progress=seen.append, use_symmetry=True)
     assert r.n_computed == 9 and r.mirrored.sum() == 6
     assert seen[-1] == pytest.approx(1.0)
     assert np.array_equal(r.volume, r.volume[:, ::-1])
@@ -289,11 +289,12 @@ def test_sweep_symmetry_pareto_and_progress():
             assert not (e.inv_volume <= f[0] and e.gamma_pt <= f[1] and (e.inv_volume < f[0] or e.gamma_pt < f[1]))
     d = r.to_dict()
     assert len(d["designs"]) == 15
-    # without the symmetry shortcut the mirror columns are computed and agree within discretisation error
+    # by default the mirror columns are computed: V_T differs (the Euler-angle measure is not invariant under
+    # the quarter turn), Γ_pt agrees within discretisation error
     r2 = sweep(1, 3, resolution={"n_h": 8, "n_phi": 12}, params=NOKCI, bounds=((0.6, 0.6), (0.3, math.pi / 2 - 0.3)),
-               processes=1, use_symmetry=False)
-    assert r2.n_computed == 3
-    assert r2.volume[0, 0] == pytest.approx(r2.volume[0, 2], rel=0.06)
+               processes=1)
+    assert r2.n_computed == 3 and not r2.mirrored.any()
+    assert r2.volume[0, 0] != r2.volume[0, 2] and r2.volume[0, 0] == pytest.approx(r2.volume[0, 2], rel=0.06)
 
 
 def test_compiled_maximiser_equals_numpy_reference(sample_tensors):
