@@ -5,6 +5,7 @@ comes from ``rpsp``."""
 from __future__ import annotations
 
 import time
+from itertools import compress
 
 import numpy as np
 
@@ -27,8 +28,8 @@ def inverse_kinematics(design: dict, poses: list[list[float]]) -> dict:
         "strokes": finite(kin.strokes),
         "slider_offsets": finite(kin.slider_offsets),
         "kci": finite(con.kci),
-        "feasible": [bool(v) for v in np.asarray(con.feasible)],
-        "violations": [list(con.names(i)) for i in range(len(q))],
+        "feasible": np.asarray(con.feasible, dtype=bool).tolist(),
+        "violations": [list(compress(con.names_all, row)) for row in np.asarray(con.violated).tolist()],
     }
 
 

@@ -4,6 +4,8 @@ is re-raised as :class:`InvalidInput` carrying the location of the field it name
 
 from __future__ import annotations
 
+import functools
+import json
 from typing import Any
 
 from rpsp.model import PARAMETERS, PRESETS, Model, make_model
@@ -31,11 +33,25 @@ def design_loc(exc: Exception, loc: tuple) -> tuple:
     return loc
 
 
+@functools.lru_cache(maxsize=256)
+def _model_of(key: str) -> Model:
+    a, alpha, preset, params = json.loads(key)
+    return make_model(a, alpha, preset=preset, params=params)
+
+
 def build_model(design: dict, loc: tuple = ("body", "design")) -> Model:
-    """Validated :class:`rpsp.model.Model` of a design spec; ``InvalidInput`` (-> 422) otherwise."""
+    """Validated :class:`rpsp.model.Model` of a design spec; ``InvalidInput`` (-> 422) otherwise.
+
+    Models are memoised by their spec's exact JSON (floats round-trip exactly; a Model never changes), so
+    the requests of one design share one Model and the kernels' packed arguments of it: building and
+    validating a model costs ~1 ms, more than the inverse kinematics of 100 poses."""
+    args = (design["a"], design["alpha"], design.get("preset") or "default", design.get("params") or None)
     try:
-        return make_model(design["a"], design["alpha"], preset=design.get("preset") or "default",
-                          params=design.get("params") or None)
+        key = json.dumps(args, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError):  # NaN, or not JSON: make_model says what is wrong
+        key = None
+    try:
+        return _model_of(key) if key is not None else make_model(args[0], args[1], preset=args[2], params=args[3])
     except ValueError as exc:
         raise InvalidInput(design_loc(exc, loc), str(exc)) from exc
 

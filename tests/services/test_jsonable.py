@@ -28,3 +28,27 @@ def test_public_names_renames_D_in_place():
     v = {"D": 1.0, "volume": 0.02}
     assert public_names(v) is v and v == {"characteristic_length": 1.0, "volume": 0.02}
     assert public_names({"volume": 1}) == {"volume": 1}
+
+
+def _walk(x):
+    """The element-wise definition the array fast path must equal (values and Python types)."""
+    if isinstance(x, np.ndarray):
+        x = x.tolist()
+    if isinstance(x, list):
+        return [_walk(v) for v in x]
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    return x
+
+
+def test_array_fast_path_equals_the_element_wise_walk():
+    rng = np.random.default_rng(1)
+    with_gaps = rng.normal(size=(7, 4))
+    with_gaps[2, 1], with_gaps[5, 3], with_gaps[0, 0] = np.nan, np.inf, -np.inf
+    for arr in (rng.normal(size=(100, 4)), with_gaps, rng.normal(size=(3, 4, 3)), np.zeros((0, 4)),
+                np.array(2.5), np.array(np.nan), np.arange(4), np.array([True, False]), np.float32([0.5, np.nan])):
+        got, want = finite(arr), _walk(arr)
+        assert got == want or (got is None and want is None), arr
+        flat_got = np.ravel(np.array(got, dtype=object)).tolist() if isinstance(got, list) else [got]
+        flat_want = np.ravel(np.array(want, dtype=object)).tolist() if isinstance(want, list) else [want]
+        assert [type(v) for v in flat_got] == [type(v) for v in flat_want]

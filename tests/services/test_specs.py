@@ -59,3 +59,12 @@ def test_parameters_table_lists_every_parameter_and_preset():
     assert t["parameters"]["a"]["unit"] == "m" and t["parameters"]["I_sc"]["kind"] == "inertia"
     assert t["presets"]["default"]["d_sc"] == [0.0, 0.0, 1.1] and t["presets"]["paper"]["kci_min"] == 0.3
     assert t["presets"]["default"]["gamma_max"] == pytest.approx(math.radians(40.0), rel=1e-15)
+
+
+def test_build_model_memoises_by_the_exact_spec():
+    m = build_model({"a": 0.83, "alpha": 0.46})
+    assert build_model({"a": 0.83, "alpha": 0.46, "preset": "default", "params": {}}) is m
+    assert build_model({"a": 0.7 + 0.1, "alpha": 0.46}) is not build_model({"a": 0.8, "alpha": 0.46})
+    p = build_model({"a": 0.83, "alpha": 0.46, "params": {"kci_min": 0.1}})
+    assert p is not m and p.kci_min == 0.1 and m.kci_min != 0.1
+    assert build_model({"a": 0.83, "alpha": 0.46, "params": {"kci_min": 0.1}}) is p
