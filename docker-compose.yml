@@ -45,6 +45,7 @@ services:
   api:
     <<: *rpsp-service
     command: ["rpsp", "serve", "--host", "0.0.0.0", "--port", "8000", "--no-explorer"]
+    stop_grace_period: 30s  # SIGTERM: uvicorn answers the requests in flight, then exits
     environment:
       - REDIS_URL=redis://redis:6379/0
       - RPSP_CACHE_REDIS_URL=redis://cache:6379/0
@@ -66,6 +67,9 @@ services:
   worker:
     <<: *rpsp-service
     command: ["rpsp", "worker", "--concurrency", "2"]
+    # SIGTERM starts a warm shutdown: chunks in flight finish (soft limit 45 s, hard 55 s) and optimize jobs
+    # are handed back to the queue after their current iteration; give it that long before SIGKILL
+    stop_grace_period: 60s
     environment:
       - REDIS_URL=redis://redis:6379/0
       - RPSP_CACHE_REDIS_URL=redis://cache:6379/0

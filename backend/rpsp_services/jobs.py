@@ -55,6 +55,8 @@ class JobStore(Protocol):
     def watch_view(self, job_id: str) -> dict: ...
     def note_resend(self, job_id: str) -> None: ...
     def try_lock(self, name: str, ttl_s: float) -> bool: ...
+    def set_flag(self, name: str, ttl_s: float) -> None: ...
+    def flag(self, name: str) -> bool: ...
     def acquire_lease(self, job_id: str, owner: str, ttl_s: float) -> bool: ...
     def release_lease(self, job_id: str, owner: str) -> None: ...
 
@@ -104,6 +106,7 @@ class MemoryJobStore:
         self._results: dict[str, str] = {}
         self._chunks: dict[str, dict[int, str]] = {}
         self._leases: dict[str, tuple[str, float]] = {}
+        self._flags: dict[str, float] = {}
         self._lock = threading.RLock()
 
     def ping(self) -> None:
@@ -250,6 +253,15 @@ class MemoryJobStore:
 
     def try_lock(self, name: str, ttl_s: float) -> bool:
         return True
+
+    def set_flag(self, name: str, ttl_s: float) -> None:
+        """A named flag that lapses after ``ttl_s`` (e.g. "this worker is shutting down")."""
+        with self._lock:
+            self._flags[name] = time.monotonic() + ttl_s
+
+    def flag(self, name: str) -> bool:
+        with self._lock:
+            return self._flags.get(name, 0.0) > time.monotonic()
 
     def chunk_results(self, job_id: str) -> dict[int, Any]:
         with self._lock:
@@ -544,6 +556,15 @@ class RedisJobStore:
         """A fleet-wide mutex that lapses by itself after ``ttl_s`` (one watchdog scan at a time)."""
         with redis_errors("job store"):
             return bool(self.r.set(f"{self.p}:lock:{name}", "1", nx=True, px=max(1, int(ttl_s * 1000))))
+
+    def set_flag(self, name: str, ttl_s: float) -> None:
+        """A fleet-visible flag ``<p>:flag:<name>`` that lapses after ``ttl_s`` (e.g. a worker shutting down)."""
+        with redis_errors("job store"):
+            self.r.set(f"{self.p}:flag:{name}", "1", px=max(1, int(ttl_s * 1000)))
+
+    def flag(self, name: str) -> bool:
+        with redis_errors("job store"):
+            return bool(self.r.exists(f"{self.p}:flag:{name}"))
 
     def chunk_results(self, job_id: str) -> dict[int, Any]:
         with redis_errors("job store"):

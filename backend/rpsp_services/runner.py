@@ -42,6 +42,12 @@ class LeaseHeld(ServiceError):
     """Another live worker owns this optimize job (a duplicate delivery): retry later."""
 
 
+class JobHandedBack(ServiceError):
+    """The worker running this optimize job is shutting down: the loop stopped between two iterations and
+    released its lease; the task's message goes back to the queue and the next worker replays the loop (its
+    evaluations served from the cache, so it picks up where this one stopped, with the same seed)."""
+
+
 #: starts of one chunk after which it is failed instead of run again (each start beyond the first means its
 #: worker was killed, the chunk hit the hard time limit, or a fault lost it): a poisoned chunk cannot
 #: stall the queue by being redelivered forever
@@ -77,17 +83,21 @@ class JobRunner:
         return self.store.request_cancel(job_id)
 
     # ---- execution side ----------------------------------------------------------------------------
-    def run_job(self, job_id: str, owner: str | None = None) -> None:
+    def run_job(self, job_id: str, owner: str | None = None, hand_back=None) -> None:
+        """Start a sweep/batch job's chunks, or run an optimize job's loop here. ``hand_back()`` (optional)
+        is asked between two optimiser iterations; when it answers True (this worker is shutting down) the
+        loop stops and :class:`JobHandedBack` is raised for the task to requeue its message."""
         try:
             job = self.store.get(job_id)
             if job["status"] in TERMINAL:
                 return
             spec = self.store.spec(job_id)
             if spec["kind"] == "optimize":
-                self._run_optimize(job_id, spec, owner or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex}")
+                self._run_optimize(job_id, spec, owner or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex}",
+                                   hand_back)
             else:
                 self._start_chunks(job_id, spec)
-        except (LeaseHeld, ServiceUnavailable):
+        except (LeaseHeld, JobHandedBack, ServiceUnavailable):
             raise
         except InvalidInput as exc:
             self.store.finish(job_id, FAILED, f"invalid input at {'.'.join(map(str, exc.loc))}: {exc.message}")
@@ -201,7 +211,7 @@ class JobRunner:
         self.store.finish(job_id, SUCCEEDED, msg, result=result)
 
     # ---- optimize ----------------------------------------------------------------------------------
-    def _run_optimize(self, job_id: str, spec: dict, owner: str) -> None:
+    def _run_optimize(self, job_id: str, spec: dict, owner: str, hand_back=None) -> None:
         ttl = self.settings.lease_ttl_s
         if not self.store.acquire_lease(job_id, owner, ttl):
             raise LeaseHeld(job_id)
@@ -237,13 +247,28 @@ class JobRunner:
                 self.store.set_progress(job_id, float(fraction),
                                         f"iteration {it}/{info.get('iterations')}" if it is not None else None)
 
+            handed = {"back": False}
+
             def should_stop():
-                return self.store.cancel_requested(job_id)
+                if self.store.cancel_requested(job_id):
+                    return True
+                if hand_back is not None and hand_back():
+                    handed["back"] = True
+                    return True
+                return False
 
             res = run_optimizer(spec["algorithm"], problem, population=int(spec["population"]),
                                 iterations=int(spec["iterations"]), seed=int(spec.get("seed", 0)),
                                 callback=callback, should_stop=should_stop)
-            if getattr(res, "cancelled", False) or self.store.cancel_requested(job_id):
+            if self.store.cancel_requested(job_id):
+                self.store.finish(job_id, CANCELLED, "cancelled")
+                return
+            if handed["back"]:
+                self.store.set_progress(job_id, float(self.store.get(job_id)["progress"]),
+                                        "handed back: its worker is shutting down; the next worker replays it "
+                                        "from the cache")
+                raise JobHandedBack(job_id)
+            if getattr(res, "cancelled", False):
                 self.store.finish(job_id, CANCELLED, "cancelled")
                 return
             result = optimize_result(res, problem, counts, spec)

@@ -163,6 +163,19 @@ def test_explorer_talks_to_the_api_over_http(compose):
     assert _published_ports(compose["services"]["explorer"]) == {8080}
 
 
+def test_stop_grace_periods_cover_a_chunk_and_a_request(compose):
+    def seconds(v) -> float:
+        m = re.fullmatch(r"(\d+)(s|m)", str(v))
+        assert m, v
+        return float(m.group(1)) * (60 if m.group(2) == "m" else 1)
+
+    from rpsp_services import Settings
+
+    hard_limit = Settings().chunk_soft_time_limit_s + 10  # a chunk's hard time limit (celery_conf)
+    assert seconds(compose["services"]["worker"]["stop_grace_period"]) >= hard_limit
+    assert seconds(compose["services"]["api"]["stop_grace_period"]) >= 10
+
+
 def test_worker_can_be_scaled(compose):
     worker = compose["services"]["worker"]
     assert "container_name" not in worker

@@ -106,3 +106,44 @@ def test_an_optimize_job_runs_through_the_cache(runner):
 def test_elapsed():
     assert _elapsed({"started_at": "", "created_at": "2000-01-01T00:00:00+00:00"}) > 7e8
     assert _elapsed({"started_at": None, "created_at": "not a time"}) == 0.0
+
+
+def test_an_optimize_job_handed_back_replays_from_the_cache_to_the_same_result(runner):
+    from rpsp_services.jobs import RUNNING
+    from rpsp_services.runner import JobHandedBack
+
+    spec = {"kind": "optimize", "algorithm": "mogeo", "population": 4, "iterations": 5, "seed": 3,
+            "resolution": {"n_h": 4, "n_phi": 4}}
+    reference = _run(runner, dict(spec))["result"]
+    fresh = JobRunner(MemoryJobStore(), MemoryCache(1000), Serial(), runner.settings)
+    job = fresh.submit(dict(spec))
+    asked = []
+
+    def hand_back():  # the worker starts shutting down after the optimiser's second iteration
+        asked.append(1)
+        return len(asked) > 2
+
+    with pytest.raises(JobHandedBack):
+        fresh.run_job(job["id"], owner="w1", hand_back=hand_back)
+    rec = fresh.store.get(job["id"])
+    assert rec["status"] == RUNNING and "handed back" in rec["message"]
+    assert fresh.store.acquire_lease(job["id"], "w2", 5.0)  # released: the next worker may take it
+    fresh.store.release_lease(job["id"], "w2")
+    computed_before = fresh.executor.computed
+    assert 0 < computed_before < reference["evaluations"]
+    fresh.run_job(job["id"], owner="w2")  # the redelivered task on the next worker
+    res = fresh.store.result(job["id"])
+    assert fresh.store.get(job["id"])["status"] == SUCCEEDED
+    assert res["pareto"] == reference["pareto"] and res["evaluations"] == reference["evaluations"]
+    # the replay computed only what the first worker had not: the rest came from the cache
+    assert fresh.executor.computed == reference["cache_misses"]
+
+
+def test_flags_lapse():
+    store = MemoryJobStore()
+    store.set_flag("stopping:w1", 0.05)
+    assert store.flag("stopping:w1") and not store.flag("stopping:w2")
+    import time
+
+    time.sleep(0.08)
+    assert not store.flag("stopping:w1")

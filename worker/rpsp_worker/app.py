@@ -61,6 +61,13 @@ def through_outages(step, wait_s: float, pause_s: float = 1.0):
             time.sleep(pause_s)
 
 
+def stopping_flag(node: str, main_pid: int) -> str:
+    """The job store flag a worker sets when it starts its warm shutdown (its running optimize loops read it).
+    The main process's pid is part of it, so a worker restarted under the same name never reads its
+    predecessor's flag; pool processes know it because they fork from the main process."""
+    return f"stopping:{node}:{main_pid}"
+
+
 def create_app(settings: Settings | None = None):
     settings = settings or Settings()
     app = make_celery(settings, main="rpsp_worker")
@@ -75,11 +82,23 @@ def create_app(settings: Settings | None = None):
 
     @app.task(name=TASK_RUN_JOB, bind=True, max_retries=None, acks_late=True)
     def run_job(self, job_id: str) -> None:
-        from rpsp_services.runner import LeaseHeld
+        from rpsp_services.runner import JobHandedBack, LeaseHeld
 
         owner = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        node = self.request.hostname or socket.gethostname()
+
+        def hand_back() -> bool:  # asked between optimiser iterations: is this worker shutting down?
+            try:
+                return services().store.flag(stopping_flag(node, getattr(app, "rpsp_main_pid", os.getpid())))
+            except ServiceUnavailable:
+                return False
+
         try:
-            through_outages(lambda: services().runner.run_job(job_id, owner=owner), settings.outage_wait_s)
+            through_outages(lambda: services().runner.run_job(job_id, owner=owner, hand_back=hand_back),
+                            settings.outage_wait_s)
+        except JobHandedBack as exc:
+            log.info("optimize job %s handed back (worker %s shutting down): requeued", job_id, node)
+            raise Reject(exc, requeue=True)
         except LeaseHeld:
             # another live worker runs this job (a duplicate delivery): look again after the lease could lapse
             raise self.retry(countdown=settings.lease_ttl_s, max_retries=None)
@@ -105,6 +124,7 @@ app = create_app()
 @signals.worker_init.connect
 def _warm_up(**_) -> None:
     """Compile or load every numba kernel in the main process, before the pool forks and consumes."""
+    app.rpsp_main_pid = os.getpid()  # inherited by the pool processes (see stopping_flag)
     from rpsp_services.evaluation import warm_process  # the API's warm-up too
 
     print(f"rpsp worker: numerical kernels ready in {warm_process():.1f} s", flush=True)
@@ -121,5 +141,24 @@ def _start_watchdog(sender=None, **_) -> None:
     # its own services (Redis client, Celery producer): the main process's state stays empty, so a pool
     # process forked later (a replaced child) builds its own, as the first ones did
     s = build_services(settings, celery_app=app)
+    app.rpsp_main_services = s
     app.rpsp_watchdog = Watchdog(s.store, s.executor, s.runner, settings.watchdog_timeout_s).start()
     log.info("watchdog started: jobs silent for %.0f s get their missing tasks re-sent", settings.watchdog_timeout_s)
+
+
+@signals.worker_shutting_down.connect
+def _hand_back_long_jobs(sender=None, sig=None, how=None, **_) -> None:
+    """Warm shutdown (SIGTERM, ``docker stop``, ``docker-compose restart``): chunks in flight finish (each is
+    well under a minute), and every optimize loop of this worker is told to stop after its current iteration
+    and hand its job back to the queue, instead of holding the shutdown for hours or being SIGKILLed at the
+    end of the stop grace period (which would leave its message to the visibility timeout)."""
+    s = getattr(app, "rpsp_main_services", None)
+    if s is None or how == "Cold":
+        return
+    node = str(sender or socket.gethostname())
+    try:
+        s.store.set_flag(stopping_flag(node, os.getpid()), ttl_s=3600)
+        log.info("warm shutdown of %s (%s): optimize jobs will be handed back", node, sig)
+    except ServiceUnavailable as exc:
+        log.warning("warm shutdown: could not tell running optimize jobs (%s); they finish here or are "
+                    "redelivered after the visibility timeout", exc)
