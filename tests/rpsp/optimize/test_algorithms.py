@@ -68,11 +68,9 @@ def test_geo_rejects_multi_objective():
         run_optimizer("geo", ZDT1(5), 10, iterations=2)
 
 
-@pytest.mark.parametrize("name", MOO + ["geo"])
-@pytest.mark.parametrize("variant", [None, "paper"])
+# the "paper" variant exists for GEO and MOGEO only
+@pytest.mark.parametrize("name, variant", [(n, None) for n in MOO + ["geo"]] + [("geo", "paper"), ("mogeo", "paper")])
 def test_same_seed_same_front(name, variant):
-    if variant and name not in ("geo", "mogeo"):
-        pytest.skip("variant applies to GEO/MOGEO")
     problem = Sphere(5) if name == "geo" else ZDT1(10)
     opts = {"variant": variant} if variant else {}
     a = run_optimizer(name, problem, 20, iterations=15, seed=7, **opts)

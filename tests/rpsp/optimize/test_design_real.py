@@ -2,11 +2,8 @@
 
 import numpy as np
 import pytest
-
-pytest.importorskip("rpsp.objectives")
-
-from rpsp.optimize import DesignProblem  # noqa: E402
-from rpsp.optimize.design import EMPTY_OBJECTIVES  # noqa: E402
+from rpsp.optimize import DesignProblem
+from rpsp.optimize.design import EMPTY_OBJECTIVES
 
 # (0.5, pi/4): the paper's non-optimal design, non-empty; (1.0, 0.3): empty workspace at coarse
 X = np.array([[0.5, np.pi / 4], [1.0, 0.3]])
