@@ -15,22 +15,23 @@ URL = "/api/v1/designs/workspace"
 
 
 def test_slice_matches_the_core_and_is_cached(client):
-    body = {"design": DESIGN, "h": 1.95, "n_phi": 6}
+    # h = 1.93 m: a slice no other test of this module (one client, one cache) asks for, so the first is a miss
+    body = {"design": DESIGN, "h": 1.93, "n_phi": 6}
     r1 = client.post(URL, json=body)
     assert r1.status_code == 200, r1.text
     r2 = client.post(URL, json=body)
     assert r2.status_code == 200
     j1, j2 = r1.json(), r2.json()
     assert j1["cached"] is False and j2["cached"] is True and j1["key"] == j2["key"]
-    ref = orientation_slice(make_model(0.83, 0.46), 1.95, n_phi=6)
+    ref = orientation_slice(make_model(0.83, 0.46), 1.93, n_phi=6)
     for j in (j1, j2):
-        assert j["h"] == 1.95 and j["n_phi"] == 6 and j["n_feasible"] == len(ref["points"]) > 0
+        assert j["h"] == 1.93 and j["n_phi"] == 6 and j["n_feasible"] == len(ref["points"]) > 0
         np.testing.assert_array_equal(np.asarray(j["points"]), ref["points"])
         np.testing.assert_allclose(j["lambda_pt"], ref["lambda_pt"], rtol=1e-12)
         assert j["volume_rad3"] == pytest.approx(ref["volume_rad3"], rel=1e-12)
         assert j["dphi"] == pytest.approx(ref["dphi"], rel=1e-15)
     # other h, n_phi or parameters: other entries
-    for other in ({**body, "h": 1.96}, {**body, "n_phi": 5},
+    for other in ({**body, "h": 1.94}, {**body, "n_phi": 5},
                   {**body, "design": {**DESIGN, "params": {"kci_min": 0.0}}}):
         r = client.post(URL, json=other)
         assert r.status_code == 200 and r.json()["cached"] is False and r.json()["key"] != j1["key"]
