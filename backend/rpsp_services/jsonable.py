@@ -13,7 +13,8 @@ def finite(x: Any) -> Any:
     """ndarray/float/nested list -> JSON-ready lists with NaN and +-inf as ``None``.
 
     A numeric or boolean array is converted in C (``tolist``; the non-finite entries swapped for ``None`` by
-    one ``np.where`` when there are any): ~50x faster than the element-wise walk on a (100, 4) array."""
+    one ``np.where`` when there are any): 17x faster than the element-wise walk on a (100, 4) array
+    (0.012 vs 0.20 ms)."""
     if isinstance(x, np.ndarray):
         if x.dtype.kind == "f":
             ok = np.isfinite(x)
