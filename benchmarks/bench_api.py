@@ -43,12 +43,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_redis(tmp: Path) -> tuple[str, int]:
+def start_redis(tmp: Path, args: tuple[str, ...] = ()) -> tuple[str, int]:
+    """A private redis-server on a free port (more options in ``args``): (its URL, its PID)."""
     port = free_port()
     pidfile = tmp / "redis.pid"
     subprocess.run(["redis-server", "--daemonize", "yes", "--bind", "127.0.0.1", "--port", str(port), "--save", "",
                     "--appendonly", "no", "--pidfile", str(pidfile), "--dir", str(tmp),
-                    "--logfile", str(tmp / "redis.log")], check=True, stdout=subprocess.DEVNULL)
+                    "--logfile", str(tmp / "redis.log"), *args], check=True, stdout=subprocess.DEVNULL)
     for _ in range(100):
         if pidfile.exists() and pidfile.read_text().strip():
             return f"redis://127.0.0.1:{port}/0", int(pidfile.read_text())

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,40 +25,7 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Redis:
-    def __init__(self, tmp: Path) -> None:
-        self.port = free_port()
-        self.pidfile = tmp / "redis.pid"
-        subprocess.run(["redis-server", "--daemonize", "yes", "--bind", "127.0.0.1", "--port", str(self.port),
-                        "--save", "", "--appendonly", "no", "--maxmemory", "4gb", "--maxmemory-policy",
-                        "noeviction", "--pidfile", str(self.pidfile), "--dir", str(tmp),
-                        "--logfile", str(tmp / "redis.log")], check=True, stdin=subprocess.DEVNULL)
-        import redis
-
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
-            try:
-                if self.pidfile.exists() and redis.Redis(port=self.port).ping():
-                    break
-            except redis.exceptions.ConnectionError:
-                pass
-            time.sleep(0.05)
-        self.pid = int(self.pidfile.read_text())
-        self.url = f"redis://127.0.0.1:{self.port}/0"
-
-    def stop(self) -> None:
-        try:
-            os.kill(self.pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
+from bench_api import start_redis  # the same private redis-server (this directory is on sys.path)
 
 
 def start_worker(env: dict, processes: int, log: Path) -> subprocess.Popen:
@@ -108,13 +74,14 @@ def measure(processes: int, chunk_size: int, args) -> dict[str, float]:
 
     with tempfile.TemporaryDirectory(prefix="rpsp-scale-") as tmp:
         tmp = Path(tmp)
-        redis = Redis(tmp)
+        # bounded, noeviction: the layout the service recommends (and no start-up warning)
+        redis_url, redis_pid = start_redis(tmp, ("--maxmemory", "4gb", "--maxmemory-policy", "noeviction"))
         prefix = f"bench{uuid.uuid4().hex[:6]}"
-        env = {**os.environ, "REDIS_URL": redis.url, "RPSP_KEY_PREFIX": prefix, "RPSP_CHUNK_SIZE": str(chunk_size),
+        env = {**os.environ, "REDIS_URL": redis_url, "RPSP_KEY_PREFIX": prefix, "RPSP_CHUNK_SIZE": str(chunk_size),
                "RPSP_MAX_SWEEP_DESIGNS": "1000000", "RPSP_MAX_BATCH_DESIGNS": "1000000", "PYTHONUNBUFFERED": "1",
                "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
         worker = start_worker(env, processes, tmp / "worker.log")
-        services = build_services(Settings(redis_url=redis.url, key_prefix=prefix, chunk_size=chunk_size,
+        services = build_services(Settings(redis_url=redis_url, key_prefix=prefix, chunk_size=chunk_size,
                                            warm_start=False, max_sweep_designs=1_000_000,
                                            max_batch_designs=1_000_000))
         try:
@@ -132,7 +99,10 @@ def measure(processes: int, chunk_size: int, args) -> dict[str, float]:
         finally:
             services.close()
             stop_worker(worker)
-            redis.stop()
+            try:
+                os.kill(redis_pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
 
 
 def main() -> None:

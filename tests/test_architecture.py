@@ -123,11 +123,17 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
-def test_the_graph_sees_every_package_and_function_level_imports(graph):
+def test_the_graph_sees_every_package_and_function_level_imports(graph, tmp_path):
     assert {m.split(".")[0] for m in graph} == set(SOURCES)
     assert len(graph) > 40
-    # a function-level import in the services (build the app lazily) is seen
-    assert any(dst.startswith("rpsp_services") for dst in graph["rpsp_api.main"])
+    # imports inside functions, relative ones and `from pkg import submodule` are all seen
+    mod = tmp_path / "runner.py"
+    mod.write_text("import os\n\ndef f():\n    from rpsp.model import make_model\n    from . import jobs\n"
+                   "    import rpsp.objectives.evaluate\n\nclass C:\n    def g(self):\n        from rpsp import pareto\n")
+    known = {"rpsp", "rpsp.model", "rpsp.pareto", "rpsp.objectives", "rpsp.objectives.evaluate",
+             "rpsp_services", "rpsp_services.jobs", "rpsp_services.runner"}
+    assert _imports("rpsp_services.runner", mod, known) == {"rpsp.model", "rpsp_services.jobs",
+                                                            "rpsp.objectives.evaluate", "rpsp.pareto"}
 
 
 def test_no_import_circles(graph):

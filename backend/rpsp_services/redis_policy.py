@@ -59,7 +59,7 @@ def memory_warnings(client, shares_cache: bool = False, role: str = "jobs") -> l
 
 
 def log_memory_warnings(jobs_client, cache_client=None) -> list[str]:
-    """Check both roles and log each warning once; returns them (for /health and tests)."""
+    """Check both roles and log each warning; returns them (for the tests)."""
     shares = cache_client is None or cache_client is jobs_client
     warnings = memory_warnings(jobs_client, shares_cache=shares)
     if not shares:

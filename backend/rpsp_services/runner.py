@@ -247,15 +247,8 @@ class JobRunner:
                 self.store.set_progress(job_id, float(fraction),
                                         f"iteration {it}/{info.get('iterations')}" if it is not None else None)
 
-            handed = {"back": False}
-
             def should_stop():
-                if self.store.cancel_requested(job_id):
-                    return True
-                if hand_back is not None and hand_back():
-                    handed["back"] = True
-                    return True
-                return False
+                return self.store.cancel_requested(job_id) or (hand_back is not None and hand_back())
 
             res = run_optimizer(spec["algorithm"], problem, population=int(spec["population"]),
                                 iterations=int(spec["iterations"]), seed=int(spec.get("seed", 0)),
@@ -263,14 +256,11 @@ class JobRunner:
             if self.store.cancel_requested(job_id):
                 self.store.finish(job_id, CANCELLED, "cancelled")
                 return
-            if handed["back"]:
-                self.store.set_progress(job_id, float(self.store.get(job_id)["progress"]),
-                                        "handed back: its worker is shutting down; the next worker replays it "
-                                        "from the cache")
+            if getattr(res, "cancelled", False):  # stopped, not by a cancel: its worker is shutting down
+                # (progress never goes down: 0.0 only sets the message)
+                self.store.set_progress(job_id, 0.0, "handed back: its worker is shutting down; the next "
+                                                     "worker replays it from the cache")
                 raise JobHandedBack(job_id)
-            if getattr(res, "cancelled", False):
-                self.store.finish(job_id, CANCELLED, "cancelled")
-                return
             result = optimize_result(res, problem, counts, spec)
             result["wall_s"] = _elapsed(self.store.get(job_id))
             self.store.finish(job_id, SUCCEEDED, f"{result['evaluations']} evaluations", result=result)

@@ -142,6 +142,25 @@ def wait_progress(api: str, job_id: str, minimum: float, timeout: float = 60.0) 
     raise AssertionError(f"no progress: {j}")
 
 
+def wait_job_through_outage(api, job_id: str, timeout: float) -> dict:
+    """Poll a job until it is terminal, through a restart or an outage (connection errors and 503s are
+    expected meanwhile). ``api``: the API's URL, or a callable giving the current one (the API restarts)."""
+    url_of = api if callable(api) else (lambda: api)
+    deadline = time.monotonic() + timeout
+    j: dict = {}
+    while time.monotonic() < deadline:
+        try:
+            r = httpx.get(f"{url_of()}/api/v1/jobs/{job_id}", timeout=5)
+            if r.status_code == 200:
+                j = r.json()
+                if j["status"] in ("succeeded", "failed", "cancelled"):
+                    return j
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    raise AssertionError(f"job {job_id} did not finish in {timeout} s: {j}")
+
+
 @pytest.fixture
 def waiter():
     return wait_job

@@ -17,29 +17,11 @@ import pytest
 from rpsp.model import make_model
 from rpsp.objectives import evaluate_design, resolve_resolution
 
-from .conftest import wait_progress
+from .conftest import wait_job_through_outage, wait_progress
 
 pytestmark = [pytest.mark.redis, pytest.mark.slow, pytest.mark.timeout(600)]
 
 N = 19
-
-
-
-def _wait_job_through_outage(api: str, job_id: str, timeout: float) -> dict:
-    """Poll until terminal, tolerating the 503s of the outage."""
-    deadline = time.monotonic() + timeout
-    j: dict = {}
-    while time.monotonic() < deadline:
-        try:
-            r = httpx.get(f"{api}/api/v1/jobs/{job_id}", timeout=5)
-            if r.status_code == 200:
-                j = r.json()
-                if j["status"] in ("succeeded", "failed", "cancelled"):
-                    return j
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} did not finish in {timeout} s: {j}")
 
 
 def test_sweep_survives_redis_restart_at_20_percent(redis_factory, stack_factory):
@@ -64,7 +46,7 @@ def test_sweep_survives_redis_restart_at_20_percent(redis_factory, stack_factory
     srv.start()  # same port, same directory
     t_back = time.monotonic()
 
-    j = _wait_job_through_outage(api, job_id, 200)
+    j = wait_job_through_outage(api, job_id, 200)
     assert j["status"] == "succeeded", j
     print(f"job completed {time.monotonic() - t_back:.1f} s after Redis came back")
     res = httpx.get(f"{api}/api/v1/jobs/{job_id}/result", timeout=30).json()

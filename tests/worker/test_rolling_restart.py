@@ -24,7 +24,7 @@ from rpsp.optimize import DesignProblem, run_optimizer
 
 from tests._support import assert_close
 
-from .conftest import wait_progress
+from .conftest import wait_job_through_outage, wait_progress
 
 pytestmark = [pytest.mark.redis, pytest.mark.slow, pytest.mark.timeout(420)]
 
@@ -38,23 +38,6 @@ def _term(proc, timeout: float = 60.0) -> float:
     os.kill(proc.p.pid, signal.SIGTERM)
     proc.p.wait(timeout)
     return time.monotonic() - t0
-
-
-def _wait(api_of, job_id: str, timeout: float) -> dict:
-    """Poll through restarts (connection errors and 503 while a service is down are expected)."""
-    deadline = time.monotonic() + timeout
-    j: dict = {}
-    while time.monotonic() < deadline:
-        try:
-            r = httpx.get(f"{api_of()}/api/v1/jobs/{job_id}", timeout=5)
-            if r.status_code == 200:
-                j = r.json()
-                if j["status"] in ("succeeded", "failed", "cancelled"):
-                    return j
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} did not finish in {timeout} s: {j}")
 
 
 def _reference_front(spec: dict) -> tuple[list, int]:
@@ -77,7 +60,7 @@ def test_sigterm_hands_an_optimize_job_to_the_next_worker(redis_factory, stack_f
     took = _term(w1)
     assert took < 30, f"warm shutdown held for {took:.1f} s"
     assert "handed back" in w1.text(), w1.text()[-2000:]
-    j = _wait(lambda: api, job_id, 240)
+    j = wait_job_through_outage(api, job_id, 240)
     assert j["status"] == "succeeded", j
     res = httpx.get(f"{api}/api/v1/jobs/{job_id}/result", timeout=30).json()
     ref_front, ref_evals = _reference_front(OPT)
@@ -139,7 +122,7 @@ def test_every_service_restarted_one_by_one_while_jobs_run(redis_factory, stack_
     srv.start()
 
     for name, job_id in ids.items():
-        j = _wait(current, job_id, 300)
+        j = wait_job_through_outage(current, job_id, 300)
         assert j["status"] == "succeeded", (name, j)
     res = httpx.get(f"{current()}/api/v1/jobs/{ids['sweep']}/result", timeout=30).json()
     grid = res["grid"]
