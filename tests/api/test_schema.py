@@ -60,9 +60,36 @@ def _drop_bad_pairs(d: dict) -> None:
                 params.pop(n, None)
 
 
+def _bounds_in_the_box(body: dict) -> None:
+    """A job's ``bounds`` pairs must be ordered (lo < hi) and lie in the design box, whose a range the job's
+    preset/params set: unstatable in the schema. Each pair is sorted and clipped into the box; one that
+    collapses becomes the box's own range."""
+    import math
+
+    from rpsp_services.job_specs import base_design
+    from rpsp_services.specs import build_model
+
+    bounds = body.get("bounds")
+    if not isinstance(bounds, dict):
+        return
+    try:
+        model = build_model(base_design(body))
+    except Exception:  # the design's own parameters are rejected: that is the 422 the case tests
+        return
+    box = {"a": (float(model.a_min), float(model.a_max)), "alpha": (0.0, math.pi / 2)}
+    for name, (b_lo, b_hi) in box.items():
+        v = bounds.get(name)
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)):
+            continue
+        lo, hi = (min(max(float(x), b_lo), b_hi) for x in sorted(v))
+        bounds[name] = [lo, hi] if lo < hi else [b_lo, b_hi]
+
+
 def _unstatable_rules(body):
     for d in _designs(body):
         _drop_bad_pairs(d)
+    if isinstance(body, dict) and body.get("kind") in ("optimize", "sweep"):
+        _bounds_in_the_box(body)
     traj = body.get("trajectory") if isinstance(body, dict) else None
     if isinstance(traj, dict) and traj.get("kind") == "samples" and isinstance(traj.get("t"), list):
         t = traj["t"]
