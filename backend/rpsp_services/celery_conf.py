@@ -23,6 +23,11 @@ def make_celery(settings: Settings, main: str = "rpsp"):
         # defaults (10 s x throttle 10) would add up to ~100 s to the visibility timeout
         "unacked_restore_interval": max(1, min(5, settings.visibility_timeout_s // 4)),
         "unacked_restore_throttle": 1,
+        # the sweep holds a Redis lock while it scans; kombu lets a lock of a consumer killed mid-scan live
+        # 300 s, blocking every other consumer's sweep (and so every redelivery) that long. A scan takes
+        # milliseconds, and restore_by_tag's WATCH transaction already keeps two sweeps from restoring one
+        # message twice.
+        "unacked_mutex_expire": max(5, settings.visibility_timeout_s // 2),
         "socket_connect_timeout": max(t, 1.0),
         "socket_timeout": max(5.0, 4 * t),  # above the 1 s BRPOP poll of an idle worker
         "retry_on_timeout": True,

@@ -91,12 +91,17 @@ def test_worker_sigkill_mid_sweep_is_recovered(redis_factory, stack_factory, wai
     j = httpx.get(f"{api}/api/v1/jobs/{job_id}").json()
     assert j["status"] == "running" and j["progress"] < 1.0
     t_kill = time.monotonic()
-    st.worker("w2")
+    w2 = st.worker("w2")
+    t_ready = time.monotonic()
     j = waiter(api, job_id, 90)
     assert j["status"] == "succeeded", j
-    recovered_s = time.monotonic() - t_kill
-    assert recovered_s < 60
-    print(f"job completed {recovered_s:.1f} s after the SIGKILL (visibility timeout 8 s in this test)")
+    done = time.monotonic()
+    print(f"w2 ready {t_ready - t_kill:.1f} s after the SIGKILL, job completed {done - t_ready:.1f} s after "
+          f"that (visibility timeout 8 s in this test, watchdog 60 s)")
+    # the broker's redelivery (visibility timeout 8 s, restore sweep every 2 s) must finish the job, not the
+    # watchdog's re-send at 60 s; the new worker's start (numba's cache load, slower on a loaded machine) is
+    # not part of the recovery it measures
+    assert done - t_ready < 50, w2.text()[-3000:]
     res = httpx.get(f"{api}/api/v1/jobs/{job_id}/result").json()
     grid = res["grid"]
     assert len(grid) == n_a * n_alpha
