@@ -355,6 +355,62 @@ def _with_kci(model: Model, q: np.ndarray, V: np.ndarray, tilt: np.ndarray, join
     return Constraints(feasible=~V.any(axis=1), violated=V, kci=kci_vals, tilt=tilt, joint_angle=joint)
 
 
+#: What each constraint's slack is divided by (see :func:`constraint_slacks`), in the order of
+#: CONSTRAINT_NAMES.
+SLACK_SCALES: dict[str, str] = {
+    "slider_undefined": "1 (r_i·e_i is a cosine: the P-joint axis against the R-joint axis)",
+    "stroke_min": "s_max - s_min", "stroke_max": "s_max - s_min",
+    "slider_min": "b_max - b_min", "slider_max": "b_max - b_min",
+    "platform_tilt": "gamma_max", "joint_angle": "gamma_max",
+    "kci": "kci_min (1 when kci_min = 0)",
+}
+#: r_i·e_i at or below this leaves b_i = a/(r_i·e_i) undefined (the test of :func:`inverse_kinematics`).
+SLIDER_DEFINED_MIN = 1e-12
+
+
+def constraint_slacks(model: Model, kin: Kinematics, cons: Constraints) -> np.ndarray:
+    """Normalised slack of every constraint of eqs. 96c-g at N poses, shape (N, K), columns CONSTRAINT_NAMES:
+    ≥ 0 where the constraint holds, < 0 exactly where ``cons.violated`` flags it.
+
+    Each is the distance to the limit over a scale (:data:`SLACK_SCALES`), the worst leg for per-leg
+    constraints: ``slider_undefined`` min_i r_i·e_i − 1e-12; ``stroke_min`` min_i (s_i − s_min)/(s_max − s_min),
+    ``stroke_max`` min_i (s_max − s_i)/(s_max − s_min); ``slider_min``/``slider_max`` the same with b_i and
+    [b_min, b_max]; ``platform_tilt`` (γ_max − tilt)/γ_max; ``joint_angle`` min_i (γ_max − angle_i)/γ_max;
+    ``kci`` (KCI − kci_min)/kci_min (KCI itself when kci_min = 0). A slack is NaN where its constraint is not
+    evaluated: a leg whose b_i is undefined (then ``slider_undefined`` is negative) and the KCI where another
+    constraint fails (as ``cons.kci``). ``kin`` and ``cons`` are the same poses' :func:`inverse_kinematics`
+    and :func:`evaluate_constraints`; the flags are the authority: within rounding of a limit (the angles
+    are tested as cosines) a slack whose sign disagrees with its flag is set to −tiny or 0, so
+    "every slack ≥ 0" ⟺ ``cons.feasible`` holds bit for bit.
+    """
+    V = np.asarray(cons.violated, dtype=bool)
+    N = V.shape[0]
+    out = np.full((N, len(CONSTRAINT_NAMES)), np.nan)
+    ds = model.s_max - model.s_min
+    db = model.b_max - model.b_min
+    g = model.gamma_max
+    s, b = kin.strokes, kin.slider_offsets
+
+    def worst(x: np.ndarray) -> np.ndarray:
+        bad = np.all(np.isnan(x), axis=1)
+        with np.errstate(invalid="ignore"):
+            return np.where(bad, np.nan, np.nanmin(np.where(bad[:, None], 0.0, x), axis=1))
+
+    with np.errstate(invalid="ignore"):
+        out[:, 0] = np.min(kin.re, axis=1) - SLIDER_DEFINED_MIN
+        out[:, 1] = worst((s - model.s_min) / ds)
+        out[:, 2] = worst((model.s_max - s) / ds)
+        out[:, 3] = worst((b - model.b_min) / db)
+        out[:, 4] = worst((model.b_max - b) / db)
+        out[:, 5] = (g - cons.tilt) / g
+        out[:, 6] = worst((g - cons.joint_angle) / g)
+        k = cons.kci
+        out[:, 7] = (k - model.kci_min) / model.kci_min if model.kci_min > 0 else k
+        tiny = np.finfo(float).tiny
+        fixed = np.where(V, np.minimum(out, -tiny), np.maximum(out, 0.0))
+    return np.where(np.isnan(out), np.nan, fixed)
+
+
 @dataclass
 class ForwardKinematicsResult:
     q: np.ndarray          # (N, 4)

@@ -9,6 +9,8 @@ from typing import Callable
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from .kinematics import PHI_Y_LIMIT
+
 #: Eq. 98 runs over 0 ≤ t ≤ 2π s.
 PAPER_T_END = 2 * math.pi
 #: Eq. 103 as printed: q(0) and q̇(0).
@@ -114,3 +116,62 @@ def spline_trajectory(t, q) -> Trajectory:
         return spl(tt), d1(tt), d2(tt)
 
     return Trajectory(fn, t0, t1, kind="samples")
+
+
+#: The four pose axes a single-axis test motion can move, in the order of q = [h, φx, φy, φz].
+SINE_AXES: tuple[str, ...] = ("h", "phi_x", "phi_y", "phi_z")
+
+
+def _finite_number(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {v}")
+    return v
+
+
+def sine_trajectory(axis: str, amplitude: float, frequency: float, centre, duration: float,
+                    name: str = "trajectory") -> Trajectory:
+    """A single-axis sinusoidal test motion: q(t) = centre + amplitude·sin(2πf·t) on ``axis``, the other
+    three coordinates held at the centre, for 0 ≤ t ≤ duration s, with exact first and second derivatives
+    (q̇ = A·ω·cos ωt, q̈ = −A·ω²·sin ωt, ω = 2πf).
+
+    ``axis`` is one of :data:`SINE_AXES`; ``amplitude`` in m (``h``) or rad, ≥ 0; ``frequency`` in Hz, > 0;
+    ``centre`` the pose [h (m), φx, φy, φz (rad)]; ``duration`` in s, > 0. The whole motion must stay in the
+    Euler-angle domain (h > 0, |φy| < π/2). A ``ValueError`` names ``<name>.<field>`` otherwise.
+    """
+    if axis not in SINE_AXES:
+        raise ValueError(f"{name}.axis: must be one of {list(SINE_AXES)}, got {axis!r}")
+    amp = _finite_number(f"{name}.amplitude", amplitude)
+    if amp < 0:
+        raise ValueError(f"{name}.amplitude: must be >= 0 (m or rad), got {amp}")
+    f = _finite_number(f"{name}.frequency", frequency)
+    if f <= 0:
+        raise ValueError(f"{name}.frequency: must be > 0 Hz, got {f}")
+    dur = _finite_number(f"{name}.duration", duration)
+    if dur <= 0:
+        raise ValueError(f"{name}.duration: must be > 0 s, got {dur}")
+    if isinstance(centre, (str, bytes)) or not hasattr(centre, "__len__") or len(centre) != 4:
+        raise ValueError(f"{name}.centre: must be 4 numbers [h, phi_x, phi_y, phi_z], got {centre!r}")
+    c = np.array([_finite_number(f"{name}.centre[{k}]", v) for k, v in enumerate(centre)])
+    j = SINE_AXES.index(axis)
+    if c[0] - (amp if j == 0 else 0.0) <= 0:
+        raise ValueError(f"{name}.centre[0]: the heave must stay > 0 m (centre h = {c[0]}, amplitude on h = "
+                         f"{amp if j == 0 else 0.0})")
+    if abs(c[2]) + (amp if j == 2 else 0.0) >= PHI_Y_LIMIT:
+        raise ValueError(f"{name}.centre[2]: |phi_y| must stay below pi/2 (Euler-angle singularity of eq. 4)")
+    w = 2 * math.pi * f
+    c.setflags(write=False)
+
+    def fn(t: np.ndarray):
+        s, co = np.sin(w * t), np.cos(w * t)
+        q = np.broadcast_to(c, (t.size, 4)).copy()
+        qd = np.zeros((t.size, 4))
+        qdd = np.zeros((t.size, 4))
+        q[:, j] += amp * s
+        qd[:, j] = amp * w * co
+        qdd[:, j] = -amp * w * w * s
+        return q, qd, qdd
+
+    return Trajectory(fn, 0.0, dur, kind="sine")
