@@ -1,4 +1,4 @@
-"""Optimisers for the design problem: GEO, MOGEO, MOPSO (2004), NSGA-II (pymoo), and their metrics.
+"""Optimisers for the design problem: GEO, MOGEO, MOPSO (2004), NSGA-II and NSGA-III (pymoo), and their metrics.
 
 ``run_optimizer(name, problem, population, iterations=None, max_evaluations=None, seed=0, ...)`` is the
 entry point; see docs/optimisers.md.
@@ -17,14 +17,16 @@ from .metrics import (constrained_nondominated, coverage, eta, hypervolume, igd,
 from .mogeo import MOGEO
 from .mopso import MOPSO
 from .nsga2 import NSGA2
+from .nsga3 import NSGA3
 
 __all__ = [
     "ALGORITHMS", "run_optimizer", "Problem", "OptResult", "Termination", "DesignProblem",
     "nondominated", "constrained_nondominated", "total_violation", "constrained_dominates",
-    "hypervolume", "igd", "coverage", "eta", "GEO", "MOGEO", "MOPSO", "NSGA2",
+    "hypervolume", "igd", "coverage", "eta", "GEO", "MOGEO", "MOPSO", "NSGA2", "NSGA3", "SpecProblem", "sample",
 ]
 
-ALGORITHMS: dict[str, type[Algorithm]] = {"geo": GEO, "mogeo": MOGEO, "mopso": MOPSO, "nsga2": NSGA2}
+ALGORITHMS: dict[str, type[Algorithm]] = {"geo": GEO, "mogeo": MOGEO, "mopso": MOPSO, "nsga2": NSGA2,
+                                      "nsga3": NSGA3}
 
 #: smallest population accepted (GEO's prey permutation and MOGEO's archive need a few eagles)
 MIN_POPULATION = 4
@@ -42,7 +44,7 @@ def run_optimizer(name: str, problem, population: int, iterations: int | None = 
                   max_evaluations: int | None = None, seed: int | np.random.Generator = 0,
                   callback: Callable[[float, "float | None", dict], None] | None = None,
                   should_stop: Callable[[], bool] | None = None, hv_ref=None, **options) -> OptResult:
-    """Run optimiser ``name`` ("geo" single-objective only, "mogeo", "mopso", "nsga2") on ``problem``.
+    """Run optimiser ``name`` ("geo" single-objective only, "mogeo", "mopso", "nsga2", "nsga3") on ``problem``.
 
     Stops after ``iterations`` or before exceeding ``max_evaluations`` (whichever first; at least one is
     required). ``seed`` is an int or a ``numpy.random.Generator`` (same seed -> identical result).
@@ -79,9 +81,17 @@ def run_optimizer(name: str, problem, population: int, iterations: int | None = 
                     callback=callback, should_stop=should_stop, hv_ref=hv_ref)
 
 
-def __getattr__(attr):  # DesignProblem imports rpsp.model lazily
+def __getattr__(attr):  # DesignProblem and SpecProblem import rpsp.model lazily
     if attr == "DesignProblem":
         from .design import DesignProblem
 
         return DesignProblem
+    if attr == "SpecProblem":
+        from .spec_problem import SpecProblem
+
+        return SpecProblem
+    if attr == "sample":
+        from .sampling import sample
+
+        return sample
     raise AttributeError(attr)

@@ -46,16 +46,19 @@ class NSGA2(Algorithm):
         p = self.problem
         self._last = None
         self._pp = _Wrapped(self._store, p.n_var, p.n_obj, int(getattr(p, "n_constr", 0)), p.xl, p.xu)
+        self._algo = self._make_algo()
+        seed = int(self.rng.integers(2**31 - 1))
+        self._algo.setup(self._pp, termination=("n_gen", 2**31 - 1), seed=seed, verbose=False)
+        self._pending = None
+
+    def _make_algo(self):
         o = self.options
-        self._algo = _PymooNSGA2(
+        return _PymooNSGA2(
             pop_size=self.population,
             crossover=SBX(eta=o["crossover_eta"], prob=o["crossover_prob"]),
             mutation=PM(eta=o["mutation_eta"]),
             eliminate_duplicates=o["eliminate_duplicates"],
         )
-        seed = int(self.rng.integers(2**31 - 1))
-        self._algo.setup(self._pp, termination=("n_gen", 2**31 - 1), seed=seed, verbose=False)
-        self._pending = None
 
     def _store(self, X):
         # values were computed by Algorithm.run's evaluator; hand them to pymoo
