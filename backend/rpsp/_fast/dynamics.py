@@ -18,7 +18,7 @@ import numpy as np
 
 from ._jets import coef, cross, jdiv, jsincos, jvec
 from ._legs import leg_vectors
-from ._numba import kernel
+from ._numba import inline, kernel
 from ._pack import pack
 from ._rotation import frame, frame_values
 
@@ -68,72 +68,138 @@ def _leg_bodies(h, X, Y, a, ca, sa, l_cyl, l_pis, P, TH, S):
         TH[leg, 1] = 2.0 * (ex * (fy[0] * fz[2] - fz[0] * fy[2]) + ey * (fz[0] * fx[2] - fx[0] * fz[2]))
 
 
+@inline
+def _pair_index(j, k):
+    """Curve index of the pair (j, k) in _DIRS: j for j = k, else 4 + the pair's index in _PAIRS."""
+    if j == k:
+        return j
+    if j > k:
+        j, k = k, j
+    return 4 + (j * (7 - j)) // 2 + (k - j - 1)
+
+
+@inline
+def pose_tensor(h, X0, Y0, p, dirs, pair_i, pair_j, L0, MV, A, T, out):
+    """The symmetric leg-power tensor at one pose (R's first two columns X0, Y0) into out (4, 4, 4): the
+    arithmetic of :func:`_leg_bodies` along the 10 curves, with every value (order 0) computed once per pose
+    and every division by a value a product with its reciprocal. Legs 1, 3 move in the y-z plane and legs 2, 4
+    in the x-z plane, so each leg has two nonzero components of d and f; the three bodies' kinetic terms
+    Σ_b m_b V_b·A_b (cylinder l_cyl·f, piston d − l_pis·f, block d) are α dV·dA + β fV·fA − γ (dV·fA + fV·dA)
+    with α = m_pis + m_bl, β = m_cyl l_cyl² + m_pis l_pis², γ = m_pis l_pis: 5 features per leg (2 of d, 2 of
+    f, the rotation) instead of 10. Scratch: L0 (4, 8), MV (4, 20), A (10, 20), T (4, 10)."""
+    a, ca, sa = p.a, p.ca, p.sa
+    al = p.m_pis + p.m_bl
+    be = p.m_cyl * p.l_cyl * p.l_cyl + p.m_pis * p.l_pis * p.l_pis
+    ga = p.m_pis * p.l_pis
+    ux0, uy0, uz0 = ca * X0[0] - sa * Y0[0], ca * X0[1] - sa * Y0[1], ca * X0[2] - sa * Y0[2]
+    vx0, vy0, vz0 = ca * X0[0] + sa * Y0[0], ca * X0[1] + sa * Y0[1], ca * X0[2] + sa * Y0[2]
+    ru = 1.0 / ux0
+    rv = 1.0 / vy0
+    b10 = a * ru
+    b20 = a * rv
+    # per leg, order 0: the two components (D0, D1) of d, 1/s, and f = d/s
+    for leg in range(4):
+        sg = 1.0 if leg < 2 else -1.0
+        if leg % 2 == 0:
+            D0, D1 = sg * b10 * uy0, h + sg * b10 * uz0
+        else:
+            D0, D1 = sg * b20 * vx0, h + sg * b20 * vz0
+        s0 = np.sqrt(D0 * D0 + D1 * D1)
+        rs = 1.0 / s0
+        L0[leg, 0] = D0
+        L0[leg, 1] = D1
+        L0[leg, 2] = rs
+        L0[leg, 3] = D0 * rs
+        L0[leg, 4] = D1 * rs
+    for k in range(10):
+        hd, wx, wy, wz = dirs[k, 0], dirs[k, 1], dirs[k, 2], dirs[k, 3]
+        X1 = cross(wx, wy, wz, X0)
+        Y1 = cross(wx, wy, wz, Y0)
+        X2c = cross(wx, wy, wz, X1)
+        Y2c = cross(wx, wy, wz, Y1)
+        ux1, uy1, uz1 = ca * X1[0] - sa * Y1[0], ca * X1[1] - sa * Y1[1], ca * X1[2] - sa * Y1[2]
+        vx1, vy1, vz1 = ca * X1[0] + sa * Y1[0], ca * X1[1] + sa * Y1[1], ca * X1[2] + sa * Y1[2]
+        ux2 = 0.5 * (ca * X2c[0] - sa * Y2c[0])
+        uy2 = 0.5 * (ca * X2c[1] - sa * Y2c[1])
+        uz2 = 0.5 * (ca * X2c[2] - sa * Y2c[2])
+        vx2 = 0.5 * (ca * X2c[0] + sa * Y2c[0])
+        vy2 = 0.5 * (ca * X2c[1] + sa * Y2c[1])
+        vz2 = 0.5 * (ca * X2c[2] + sa * Y2c[2])
+        # b1 = a/u_x, b2 = a/v_y (jets), and the products b1·u_y, b1·u_z, b2·v_x, b2·v_z
+        b11 = -b10 * ux1 * ru
+        b12 = -(b10 * ux2 + b11 * ux1) * ru
+        b21 = -b20 * vy1 * rv
+        b22 = -(b20 * vy2 + b21 * vy1) * rv
+        pa1, pa2 = b10 * uy1 + b11 * uy0, b10 * uy2 + b11 * uy1 + b12 * uy0
+        pb1, pb2 = b10 * uz1 + b11 * uz0, b10 * uz2 + b11 * uz1 + b12 * uz0
+        qa1, qa2 = b20 * vx1 + b21 * vx0, b20 * vx2 + b21 * vx1 + b22 * vx0
+        qb1, qb2 = b20 * vz1 + b21 * vz0, b20 * vz2 + b21 * vz1 + b22 * vz0
+        for leg in range(4):
+            sg = 1.0 if leg < 2 else -1.0
+            if leg % 2 == 0:
+                d01, d02, d11, d12 = sg * pa1, sg * pa2, hd + sg * pb1, sg * pb2
+            else:
+                d01, d02, d11, d12 = sg * qa1, sg * qa2, hd + sg * qb1, sg * qb2
+            D0, D1, rs, F0, F1 = L0[leg, 0], L0[leg, 1], L0[leg, 2], L0[leg, 3], L0[leg, 4]
+            # s = ‖d‖: s1 = d·ḋ/s, s2 = (2 d·d₂ + ‖ḋ‖² − s1²)/(2s); f = d/s
+            s1 = (D0 * d01 + D1 * d11) * rs
+            s2 = (2.0 * (D0 * d02 + D1 * d12) + d01 * d01 + d11 * d11 - s1 * s1) * (0.5 * rs)
+            f01 = (d01 - F0 * s1) * rs
+            f11 = (d11 - F1 * s1) * rs
+            f02 = (d02 - F0 * s2 - f01 * s1) * rs
+            f12 = (d12 - F1 * s2 - f11 * s1) * rs
+            # θ about e_i: θ̇ = e·(f × ḟ), θ̈ = 2 e·(f × f₂); e·(f × g) = τ (f0 g1 − f1 g0)
+            tau = 1.0 if (leg == 0 or leg == 3) else -1.0
+            c = 5 * leg
+            if k < 4:
+                MV[k, c] = al * d01 - ga * f01
+                MV[k, c + 1] = al * d11 - ga * f11
+                MV[k, c + 2] = be * f01 - ga * d01
+                MV[k, c + 3] = be * f11 - ga * d11
+                MV[k, c + 4] = p.J_axis * tau * (F0 * f11 - F1 * f01)
+            A[k, c] = 2.0 * d02
+            A[k, c + 1] = 2.0 * d12
+            A[k, c + 2] = 2.0 * f02
+            A[k, c + 3] = 2.0 * f12
+            A[k, c + 4] = 2.0 * tau * (F0 * f12 - F1 * f02)
+    # a(e_j, e_j) = A_j; a(e_j, e_k) = ½(A_{j+k} − A_j − A_k) (polarisation), in place
+    for pp in range(6):
+        j, kk = pair_i[pp], pair_j[pp]
+        for f in range(20):
+            A[4 + pp, f] = 0.5 * (A[4 + pp, f] - A[j, f] - A[kk, f])
+    # T_i(jk) = Σ_f MV_if · a_f(e_j, e_k): a (4 × 20)·(20 × 10) product
+    for i in range(4):
+        for c in range(10):
+            acc = 0.0
+            for f in range(20):
+                acc += MV[i, f] * A[c, f]
+            T[i, c] = acc
+    # symmetrise: S_ijk = (T_i(jk) + T_j(ki) + T_k(ij))/3, curve index of a pair (j, k) as in _DIRS
+    for i in range(4):
+        for j in range(i, 4):
+            for kk in range(j, 4):
+                v = (T[i, _pair_index(j, kk)] + T[j, _pair_index(i, kk)] + T[kk, _pair_index(i, j)]) / 3.0
+                out[i, j, kk] = v
+                out[i, kk, j] = v
+                out[j, i, kk] = v
+                out[j, kk, i] = v
+                out[kk, i, j] = v
+                out[kk, j, i] = v
+
+
+@inline
+def tensor_scratch():
+    """Scratch of :func:`pose_tensor`: L0 (4, 8), MV (4, 20), A (10, 20), T (4, 10)."""
+    return np.zeros((4, 8)), np.zeros((4, 20)), np.zeros((10, 20)), np.zeros((4, 10))
+
+
 @kernel
 def _tensor_kernel(q, p, dirs, pair_i, pair_j, out):
-    N = q.shape[0]
-    # flattened per direction: 36 = leg × body (cyl, pis, bl) × xyz mass-centre terms, then 4 leg rotations
-    MV = np.zeros((4, 40))        # unit-twist velocities, times the body mass (or J_axis for rotations)
-    A = np.zeros((10, 40))        # accelerations along the 10 curves (4 unit twists, 6 pair sums)
-    Q = np.zeros((10, 40))        # the symmetric bilinear acceleration terms a(e_j, e_k), j ≤ k
-    T = np.zeros((4, 4, 4))
-    P = np.zeros((4, 3, 3, 3))
-    TH = np.zeros((4, 2))
-    S = np.zeros((4, 3))
-    masses = (p.m_cyl, p.m_pis, p.m_bl)
-    # pair index of (j, k), j ≤ k, in Q: the 4 diagonal curves first, then the 6 pairs in _DIRS order
-    PJK = np.zeros((4, 4), dtype=np.int64)
-    for j in range(4):
-        PJK[j, j] = j
-    for pp in range(6):
-        PJK[pair_i[pp], pair_j[pp]] = 4 + pp
-        PJK[pair_j[pp], pair_i[pp]] = 4 + pp
-    for n in range(N):
+    L0, MV, A, T = tensor_scratch()
+    for n in range(q.shape[0]):
         X0, Y0, _ = frame_values(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]),
                                  np.sin(q[n, 3]), np.cos(q[n, 3]))
-        for k in range(10):
-            wx, wy, wz = dirs[k, 1], dirs[k, 2], dirs[k, 3]
-            # constant twist: R1 = [ω]·R0, R2 = ½[ω]²·R0
-            X1 = cross(wx, wy, wz, X0)
-            Y1 = cross(wx, wy, wz, Y0)
-            X2c = cross(wx, wy, wz, X1)
-            Y2c = cross(wx, wy, wz, Y1)
-            X2 = (0.5 * X2c[0], 0.5 * X2c[1], 0.5 * X2c[2])
-            Y2 = (0.5 * Y2c[0], 0.5 * Y2c[1], 0.5 * Y2c[2])
-            _leg_bodies((q[n, 0], dirs[k, 0], 0.0), jvec(X0, X1, X2), jvec(Y0, Y1, Y2), p.a, p.ca, p.sa,
-                        p.l_cyl, p.l_pis, P, TH, S)
-            for leg in range(4):
-                for b in range(3):
-                    for c in range(3):
-                        f = 9 * leg + 3 * b + c
-                        if k < 4:
-                            MV[k, f] = masses[b] * P[leg, b, c, 1]
-                        A[k, f] = 2.0 * P[leg, b, c, 2]
-                if k < 4:
-                    MV[k, 36 + leg] = p.J_axis * TH[leg, 0]
-                A[k, 36 + leg] = TH[leg, 1]
-        # a(e_j, e_j) = A_j; a(e_j, e_k) = ½(A_{j+k} − A_j − A_k) (polarisation)
-        for j in range(4):
-            for f in range(40):
-                Q[j, f] = A[j, f]
-        for pp in range(6):
-            j, kk = pair_i[pp], pair_j[pp]
-            for f in range(40):
-                Q[4 + pp, f] = 0.5 * (A[4 + pp, f] - A[j, f] - A[kk, f])
-        # T_ijk = Σ m V_i · a(e_j, e_k) + J θ̇_i θ̈(e_j, e_k): a (4 × 40)·(40 × 10) product
-        for i in range(4):
-            for j in range(4):
-                for kk in range(j, 4):
-                    qrow = Q[PJK[j, kk]]
-                    acc = 0.0
-                    for f in range(40):
-                        acc += MV[i, f] * qrow[f]
-                    T[i, j, kk] = acc
-                    T[i, kk, j] = acc
-        # symmetrise over i and the (already symmetric) pair j, k
-        for i in range(4):
-            for j in range(4):
-                for kk in range(4):
-                    out[n, i, j, kk] = (T[i, j, kk] + T[j, kk, i] + T[kk, i, j]) / 3.0
+        pose_tensor(q[n, 0], X0, Y0, p, dirs, pair_i, pair_j, L0, MV, A, T, out[n])
 
 
 @kernel
