@@ -30,6 +30,8 @@ from . import trajectory as tr
 from .kinematics import (CONSTRAINT_NAMES, PHI_Y_LIMIT, constraint_slacks, evaluate_constraints, pose_data)
 from .model import Model
 
+#: Bumped whenever a formula of this module changes a number of a check (part of the services' cache key).
+CHECK_VERSION = "1"
 #: Grid points per axis of an envelope: at least the two ends, at most this (n⁴ = 50,625 poses).
 ENVELOPE_N_MAX = 15
 #: Samples of a duty cycle when none are given (the grid /dynamics/inverse evaluates for that n_samples).

@@ -156,11 +156,15 @@ def sine_trajectory(axis: str, amplitude: float, frequency: float, centre, durat
         raise ValueError(f"{name}.centre: must be 4 numbers [h, phi_x, phi_y, phi_z], got {centre!r}")
     c = np.array([_finite_number(f"{name}.centre[{k}]", v) for k, v in enumerate(centre)])
     j = SINE_AXES.index(axis)
-    if c[0] - (amp if j == 0 else 0.0) <= 0:
-        raise ValueError(f"{name}.centre[0]: the heave must stay > 0 m (centre h = {c[0]}, amplitude on h = "
-                         f"{amp if j == 0 else 0.0})")
-    if abs(c[2]) + (amp if j == 2 else 0.0) >= PHI_Y_LIMIT:
-        raise ValueError(f"{name}.centre[2]: |phi_y| must stay below pi/2 (Euler-angle singularity of eq. 4)")
+    if c[0] <= 0:
+        raise ValueError(f"{name}.centre[0]: the heave must be > 0 m, got {c[0]}")
+    if abs(c[2]) >= PHI_Y_LIMIT:
+        raise ValueError(f"{name}.centre[2]: |phi_y| must be below pi/2 (Euler-angle singularity of eq. 4)")
+    if j == 0 and c[0] - amp <= 0:
+        raise ValueError(f"{name}.amplitude: the heave must stay > 0 m, but centre h - amplitude = {c[0] - amp} m")
+    if j == 2 and abs(c[2]) + amp >= PHI_Y_LIMIT:
+        raise ValueError(f"{name}.amplitude: |phi_y| reaches {abs(c[2]) + amp} rad; it must stay below pi/2 "
+                         f"(Euler-angle singularity of eq. 4)")
     w = 2 * math.pi * f
     c.setflags(write=False)
 

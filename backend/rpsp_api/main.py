@@ -65,6 +65,7 @@ def _limits_into_document(doc: dict, settings: Settings) -> dict:
     cap("SampledTrajectory", "t", "maxItems", settings.max_trajectory_samples)
     cap("SampledTrajectory", "q", "maxItems", settings.max_trajectory_samples)
     cap("ForwardDynamicsRequest", "t_end", "maximum", settings.max_t_end)
+    cap("DutyCycle", "n_samples", "maximum", settings.max_trajectory_samples)
     # population >= 4 and iterations >= 1, so population x (iterations + 1) <= max_evaluations bounds each
     cap("OptimizeJob", "population", "maximum", min(settings.max_population, settings.max_evaluations // 2))
     cap("OptimizeJob", "iterations", "maximum", min(settings.max_iterations, settings.max_evaluations // 4 - 1))

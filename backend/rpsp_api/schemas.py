@@ -13,6 +13,8 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, Strict as S
                       model_serializer, model_validator)
 from rpsp.kinematics import CONSTRAINT_NAMES, PHI_Y_LIMIT
 from rpsp.model import GAMMA_MAX_MIN, PARAMETERS, PRESETS
+from rpsp.spec import DEFAULT_N_SAMPLES, ENVELOPE_N_MAX, MAX_DUTY_CYCLES, MAX_NAME
+from rpsp.trajectory import SINE_AXES
 
 A_MIN = float(PRESETS["default"]["a_min"])
 A_MAX = float(PRESETS["default"]["a_max"])
@@ -533,3 +535,125 @@ class Health(Response):
 
 class ErrorMessage(Response):
     detail: str = Field(..., description="What went wrong.")
+
+
+# ---- design to a specification (POST /api/v1/designs/check) -------------------------------------------
+# Mirrors rpsp.spec (Envelope, Limits, DutyCycle, Spec and the check results); the core checks what a field
+# cannot state alone (the envelope's lowest heave > 0, |phi_y| < pi/2 over it, a sine's poses): a 422 naming
+# the field either way.
+
+HalfWidth = Annotated[float, StrictType(), Field(allow_inf_nan=False, ge=0.0, le=10.0,
+                                                  description="half-width (m for h, rad for the angles), >= 0")]
+
+
+class SineTrajectory(Strict):
+    kind: Literal["sine"] = Field(..., description="A single-axis test motion q(t) = centre + amplitude·sin(2πf·t) "
+                                                   "on one axis, the others held at the centre, 0 <= t <= "
+                                                   "duration.", json_schema_extra={"default": "sine"})
+    axis: Literal[SINE_AXES] = Field(..., description="The axis that moves: h, phi_x, phi_y or phi_z.")  # type: ignore[valid-type]
+    amplitude: float = Field(..., ge=0.0, le=10.0, allow_inf_nan=False,
+                             description="Amplitude (m for h, rad for an angle), >= 0.", examples=[0.05])
+    frequency: float = Field(..., gt=0.0, le=1000.0, allow_inf_nan=False, description="Frequency f (Hz), > 0.",
+                             examples=[0.5])
+    centre: Pose = Field(..., description="The pose the motion oscillates about [h (m), phi_x, phi_y, phi_z (rad)].")
+    duration: float = Field(..., gt=0.0, le=1e5, allow_inf_nan=False, description="Length of the motion (s), > 0.",
+                            examples=[4.0])
+
+
+DutyTrajectory = Annotated[Union[PaperTrajectory, SampledTrajectory, SineTrajectory], Field(discriminator="kind")]
+
+
+class DutyCycle(Strict):
+    name: str = Field(..., min_length=1, max_length=MAX_NAME, description="A name for the motion (unique in the "
+                                                                           "spec).", examples=["heave"])
+    trajectory: DutyTrajectory = Field(..., description="The motion: the paper's eq. 98, your samples (as "
+                                                        "/dynamics/inverse takes them) or a sine.")
+    n_samples: Int = Field(DEFAULT_N_SAMPLES, ge=4, description="Samples over the motion's span (the samples "
+                                                                "/dynamics/inverse uses for this n_samples; at "
+                                                                "most max_trajectory_samples).")
+
+
+class Envelope(Strict):
+    centre: Pose = Field(..., description="Centre of the required box of poses [h (m), phi_x, phi_y, phi_z (rad)].")
+    half_widths: tuple[HalfWidth, HalfWidth, HalfWidth, HalfWidth] = Field(
+        ..., strict=False, description="Half-widths [dh (m), dphi_x, dphi_y, dphi_z (rad)], each >= 0.",
+        examples=[[0.1, 0.05, 0.05, 0.1]])
+    n: Int = Field(5, ge=2, le=ENVELOPE_N_MAX, description="Check points per axis: the n⁴ points of linspace(centre "
+                                                            "- half_widths, centre + half_widths, n) (ends included).")
+
+
+class ActuatorLimits(Strict):
+    force_max: float | None = Field(None, gt=0.0, le=1e9, allow_inf_nan=False,
+                                    description="Largest |actuator force| F_i (N); null: not limited.")
+    speed_max: float | None = Field(None, gt=0.0, le=1e6, allow_inf_nan=False,
+                                    description="Largest |stroke rate| ds_i/dt (m/s); null: not limited.")
+    power_max: float | None = Field(None, gt=0.0, le=1e12, allow_inf_nan=False,
+                                    description="Largest |F_i·ds_i/dt| of one leg (W, delivered or absorbed); "
+                                                "null: not limited.")
+
+
+class DesignSpec(Strict):
+    """What a design must do (every part optional)."""
+
+    envelope: Envelope | None = Field(None, description="A box of poses that must lie in the workspace.")
+    duty_cycles: list[DutyCycle] = Field(default_factory=list, max_length=MAX_DUTY_CYCLES,
+                                         description="Motions the design must play within the constraints and "
+                                                     "limits, with no singularity.")
+    limits: ActuatorLimits | None = Field(None, description="Actuator limits the duty cycles must respect.")
+
+
+class DesignCheckRequest(Strict):
+    design: Design = Field(..., description="The design; the payload (m_sc, I_sc, d_sc) goes in its params.")
+    spec: DesignSpec = Field(default_factory=DesignSpec, description="The specification.")
+
+
+class EnvelopeCheck(Response):
+    contained: bool = Field(..., description="Every check point meets every constraint (eqs. 96c-g).")
+    n_points: int = Field(..., description="Check points (n⁴).")
+    n_infeasible: int = Field(..., description="Check points violating at least one constraint.")
+    margin: float | None = Field(..., description="Smallest normalised slack of any constraint at any point (1): "
+                                                  ">= 0 exactly when contained, negative otherwise (docs/specs.md).")
+    worst_pose: list[float | None] = Field(..., description="The check point with the smallest slack [h, phi_x, "
+                                                            "phi_y, phi_z].")
+    worst_constraints: list[str] = Field(..., description="Constraints the worst point violates (empty when "
+                                                          "contained).")
+    binding_constraint: str = Field(..., description="The constraint whose slack is the margin.")
+    violations: dict[str, int] = Field(..., description="Constraint name -> check points violating it.")
+
+
+class CycleCheck(Response):
+    name: str = Field(..., description="The duty cycle's name.")
+    n_samples: int = Field(..., description="Samples evaluated.")
+    duration: float | None = Field(..., description="Span of the motion (s).")
+    force_peak: list[float | None] = Field(..., description="Per leg, max |F_i| (N) over the samples that are not "
+                                                            "near-singular (KCI >= 1e-3); null when every one is.")
+    force_rms: list[float | None] = Field(..., description="Per leg, sqrt(mean F_i²) (N) over those samples.")
+    speed_peak: list[float | None] = Field(..., description="Per leg, max |ds_i/dt| (m/s).")
+    leg_power_peak: list[float | None] = Field(..., description="Per leg, max |F_i·ds_i/dt| (W).")
+    power_peak: float | None = Field(..., description="Max of the total input power Σ F_i·ds_i/dt (W).")
+    power_min: float | None = Field(..., description="Min of the total input power (W; negative = regenerating).")
+    energy: float | None = Field(..., description="Net integral of the total input power over the cycle (J).")
+    energy_positive: float | None = Field(..., description="Integral of the positive part of the total input "
+                                                           "power (J): what a supply delivers without regeneration.")
+    kci_min: float | None = Field(..., description="Smallest KCI along the motion (1).")
+    singular_times: list[float | None] = Field(..., description="Type-II singular instants (s).")
+    singular_intervals: list[list[float | None]] = Field(..., description="Stretches [[t_from, t_to], ...] (s) on "
+                                                                          "a type-II singularity.")
+    n_near_singular: int = Field(..., description="Samples with KCI < 1e-3.")
+    violations: Violations = Field(  # type: ignore[valid-type]
+        ..., description="Constraint name -> time intervals [[t_from, t_to], ...] (s) where it is violated.")
+    within_limits: bool = Field(..., description="No actuator limit exceeded.")
+    exceeded: list[Literal["force_max", "speed_max", "power_max"]] = Field(..., description="The limits exceeded.")
+    meets_spec: bool = Field(..., description="Within the limits, no constraint violated, no (near-)singular "
+                                              "sample.")
+    reasons: list[str] = Field(..., description="Why this duty cycle does not meet the spec.")
+
+
+class DesignCheck(Response):
+    meets_spec: bool = Field(..., description="The envelope is contained and every duty cycle meets the spec.")
+    reasons: list[str] = Field(..., description="What fails (empty when the design meets the spec).")
+    envelope: EnvelopeCheck | None = Field(..., description="The envelope check; null when the spec has none.")
+    duty_cycles: list[CycleCheck] = Field(..., description="Each duty cycle's sizing, in the spec's order.")
+    cached: bool = Field(..., description="Served from the cache.")
+    key: str = Field(..., description="Cache key of this check.")
+    wall_s: float = Field(..., description="Time this request took on the server (s).")

@@ -1,13 +1,15 @@
-"""Designs: evaluate one design's objectives (V_T, Γ_pt, through the cache), the parameter table and presets, and
-the workspace slice at one heave."""
+"""Designs: evaluate one design's objectives (V_T, Γ_pt, through the cache), the parameter table and presets, the
+workspace slice at one heave, and the check of a design against a specification (envelope, duty cycles,
+actuator limits)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
-from rpsp_services import evaluation, slices, specs
+from rpsp_services import design_check, evaluation, slices, specs
 
 from ..deps import ServicesDep, SettingsDep, check_max, check_resolution, default_resolution, default_within
-from ..schemas import Evaluation, EvaluateRequest, ParametersResponse, WorkspaceSlice, WorkspaceSliceRequest
+from ..schemas import (DesignCheck, DesignCheckRequest, Evaluation, EvaluateRequest, ParametersResponse, SampledTrajectory,
+                       WorkspaceSlice, WorkspaceSliceRequest)
 
 router = APIRouter(prefix="/designs", tags=["designs"])
 
@@ -35,3 +37,20 @@ def workspace(req: WorkspaceSliceRequest, services: ServicesDep, settings: Setti
 def parameters():
     """Every model parameter with its unit and description, and the presets' values."""
     return specs.parameters_table()
+
+
+@router.post("/check", response_model=DesignCheck)
+def check(req: DesignCheckRequest, services: ServicesDep, settings: SettingsDep):
+    """A design against a specification: is the envelope inside the workspace (with a signed margin), and per
+    duty cycle the actuator sizing (peak and RMS forces, peak speeds, powers, energy per cycle), KCI,
+    singularities, constraint violations and exceeded limits, from the same inverse dynamics as
+    /dynamics/inverse; one verdict ``meets_spec`` with its reasons. Served from the cache when known."""
+    for i, cycle in enumerate(req.spec.duty_cycles):
+        default_within(cycle, "n_samples", settings.max_trajectory_samples)
+        check_max(("body", "spec", "duty_cycles", i, "n_samples"), "max_trajectory_samples", cycle.n_samples,
+                  settings.max_trajectory_samples, "n_samples")
+        if isinstance(cycle.trajectory, SampledTrajectory):
+            check_max(("body", "spec", "duty_cycles", i, "trajectory", "t"), "max_trajectory_samples",
+                      len(cycle.trajectory.t), settings.max_trajectory_samples, "trajectory samples")
+    return design_check.check_design(req.design.model_dump(), req.spec.model_dump(exclude_none=True),
+                                     services.cache)
