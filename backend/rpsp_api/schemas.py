@@ -552,7 +552,9 @@ class SineTrajectory(Strict):
                                                    "duration.", json_schema_extra={"default": "sine"})
     axis: Literal[SINE_AXES] = Field(..., description="The axis that moves: h, phi_x, phi_y or phi_z.")  # type: ignore[valid-type]
     amplitude: float = Field(..., ge=0.0, le=10.0, allow_inf_nan=False,
-                             description="Amplitude (m for h, rad for an angle), >= 0.", examples=[0.05])
+                             description="Amplitude (m for h, rad for an angle), >= 0; on h it must be below the "
+                                         "centre's h, on phi_y below PHI_Y_LIMIT - |centre phi_y| (the motion stays "
+                                         "at h > 0, |phi_y| < π/2).", examples=[0.05])
     frequency: float = Field(..., gt=0.0, le=1000.0, allow_inf_nan=False, description="Frequency f (Hz), > 0.",
                              examples=[0.5])
     centre: Pose = Field(..., description="The pose the motion oscillates about [h (m), phi_x, phi_y, phi_z (rad)].")
@@ -576,7 +578,9 @@ class DutyCycle(Strict):
 class Envelope(Strict):
     centre: Pose = Field(..., description="Centre of the required box of poses [h (m), phi_x, phi_y, phi_z (rad)].")
     half_widths: tuple[HalfWidth, HalfWidth, HalfWidth, HalfWidth] = Field(
-        ..., strict=False, description="Half-widths [dh (m), dphi_x, dphi_y, dphi_z (rad)], each >= 0.",
+        ..., strict=False, description="Half-widths [dh (m), dphi_x, dphi_y, dphi_z (rad)], each >= 0; the box must keep "
+                    "h > 0 (centre[0] - half_widths[0] > 0) and |phi_y| < π/2 (|centre[2]| + half_widths[2] "
+                    "below the core's PHI_Y_LIMIT).",
         examples=[[0.1, 0.05, 0.05, 0.1]])
     n: Int = Field(5, ge=2, le=ENVELOPE_N_MAX, description="Check points per axis: the n⁴ points of linspace(centre "
                                                             "- half_widths, centre + half_widths, n) (ends included).")

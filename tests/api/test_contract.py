@@ -90,6 +90,13 @@ def test_readme_flow_matches_the_committed_document(api):
     assert empty["empty"] is True and empty["inv_volume"] is None
     api.call("post", "/api/v1/designs/workspace", json={"design": D, "h": 1.95, "n_phi": 12})
     api.call("get", "/api/v1/designs/parameters")
+    chk = api.call("post", "/api/v1/designs/check", json={"design": D, "spec": {
+        "envelope": {"centre": [1.95, 0.0, 0.0, 0.7854], "half_widths": [0.05, 0.02, 0.02, 0.05], "n": 3},
+        "duty_cycles": [{"name": "heave", "trajectory": {"kind": "sine", "axis": "h", "amplitude": 0.02,
+                                                         "frequency": 0.5, "centre": [1.95, 0, 0, 0.7854],
+                                                         "duration": 2.0}, "n_samples": 101}],
+        "limits": {"force_max": 2000.0}}})
+    assert chk["envelope"]["n_points"] == 81 and len(chk["duty_cycles"][0]["force_peak"]) == 4
 
     results = {}
     for spec in [{"kind": "optimize", "algorithm": "mogeo", "population": 6, "iterations": 3, "seed": 1,

@@ -90,7 +90,44 @@ def _unstatable_rules(body):
         _drop_bad_pairs(d)
     if isinstance(body, dict) and body.get("kind") in ("optimize", "sweep"):
         _bounds_in_the_box(body)
-    traj = body.get("trajectory") if isinstance(body, dict) else None
+    if isinstance(body, dict) and isinstance(body.get("spec"), dict):
+        _spec_rules(body["spec"])
+    _samples_rules(body.get("trajectory") if isinstance(body, dict) else None, body)
+    return body
+
+
+def _spec_rules(spec: dict) -> None:
+    """A design check's spec (POST /designs/check): the envelope's lowest heave > 0 and |phi_y| < π/2 over it,
+    a sine's heave > 0 and |phi_y| < π/2 over its swing (halved into range), duty-cycle names unique, and each
+    ``samples`` trajectory adapted as the top-level one."""
+    from rpsp.kinematics import PHI_Y_LIMIT
+
+    env = spec.get("envelope")
+    if isinstance(env, dict) and isinstance(env.get("centre"), list) and isinstance(env.get("half_widths"), list):
+        c, w = env["centre"], env["half_widths"]
+        if len(c) == 4 and len(w) == 4 and all(isinstance(x, (int, float)) for x in c + w):
+            if c[0] - w[0] <= 0:
+                w[0] = c[0] / 2
+            if abs(c[2]) + w[2] >= PHI_Y_LIMIT:
+                w[2] = (PHI_Y_LIMIT - abs(c[2])) / 2
+    cycles = spec.get("duty_cycles")
+    for i, cyc in enumerate(cycles if isinstance(cycles, list) else []):
+        if not isinstance(cyc, dict):
+            continue
+        if isinstance(cyc.get("name"), str):
+            cyc["name"] = f"{i}:{cyc['name']}"[:100]
+        traj = cyc.get("trajectory")
+        if isinstance(traj, dict) and traj.get("kind") == "sine":
+            c, amp = traj.get("centre"), traj.get("amplitude")
+            if isinstance(c, list) and len(c) == 4 and isinstance(amp, (int, float)):
+                if traj.get("axis") == "h" and c[0] - amp <= 0:
+                    traj["amplitude"] = c[0] / 2
+                if traj.get("axis") == "phi_y" and abs(c[2]) + amp >= PHI_Y_LIMIT:
+                    traj["amplitude"] = (PHI_Y_LIMIT - abs(c[2])) / 2
+        _samples_rules(traj, cyc)
+
+
+def _samples_rules(traj, body) -> None:
     if isinstance(traj, dict) and traj.get("kind") == "samples" and isinstance(traj.get("t"), list):
         t = traj["t"]
         if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in t):
@@ -100,7 +137,6 @@ def _unstatable_rules(body):
             n = min(len(q), len(traj["t"]))  # t and q of one length
             traj["t"], traj["q"] = traj["t"][:n], q[:n]
         _interpolant_in_range(traj, body)
-    return body
 
 
 def _interpolant_in_range(traj: dict, body: dict) -> None:
