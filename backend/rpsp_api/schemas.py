@@ -11,6 +11,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, Strict as StrictType, create_model, field_serializer,
                       model_serializer, model_validator)
+from rpsp.design_space import OBJECTIVES, VARIABLE_NAMES
 from rpsp.kinematics import CONSTRAINT_NAMES, PHI_Y_LIMIT
 from rpsp.model import GAMMA_MAX_MIN, PARAMETERS, PRESETS
 from rpsp.spec import DEFAULT_N_SAMPLES, ENVELOPE_N_MAX, MAX_DUTY_CYCLES, MAX_NAME
@@ -405,13 +406,70 @@ class _JobCommon(Strict):
         return _params_dict(p)
 
 
+#: a design variable's name: any scalar model parameter but a_min/a_max (rpsp.design_space.VARIABLE_NAMES)
+VariableName = Literal[VARIABLE_NAMES]  # type: ignore[valid-type]
+ObjectiveName = Literal[tuple(OBJECTIVES)]  # type: ignore[valid-type]
+_OBJECTIVES_DOC = "; ".join(f"{o.name} ({o.unit}, {'maximised' if o.direction == 'max' else 'minimised'}): "
+                            f"{o.description}" for o in OBJECTIVES.values())
+VARIABLES_FIELD = Field(
+    None, description="N-variable job: design variables and their [lo, hi] bounds (SI units), any of "
+                      f"{', '.join(VARIABLE_NAMES)}; each inside its physical range (a in [a_min, a_max], alpha "
+                      "in [0, π/2], gamma_max in [0.05, π/2], kci_min in [0, 1), lengths and masses > 0). A "
+                      "combination the model refuses (s_min >= s_max, ...) is an infeasible design with its "
+                      "reason. Parameters that are not variables keep the job's preset/params values. Default "
+                      "(when objectives or spec are given): a and alpha over the job's bounds.",
+    examples=[{"a": [0.6, 1.2], "alpha": [0.2, 1.2], "s_max": [2.1, 2.5], "s_min": [1.6, 1.9]}])
+OBJECTIVES_FIELD = Field(None, min_length=2, max_length=6,
+                         description=f"N-variable job: k >= 2 objectives by name. {_OBJECTIVES_DOC}. Default "
+                                     "['inv_volume', 'gamma_pt'].", examples=[["inv_volume", "gamma_pt", "force_peak"]])
+SPEC_FIELD = Field(None, description="N-variable job: the specification (envelope, duty_cycles, limits; as "
+                                     "POST /api/v1/designs/check takes it). Its constraints: the envelope "
+                                     "contained, every duty cycle within the limits and its constraints; the "
+                                     "workspace non-empty. force_peak/power_peak need duty_cycles, margin an "
+                                     "envelope.",
+                   examples=[{"envelope": {"centre": [1.95, 0.0, 0.0, 0.7854], "half_widths": [0.05, 0.03, 0.03, 0.05],
+                                           "n": 3}}])
+HV_REF_K_FIELD = Field(None, description="Hypervolume reference point, one value per objective in its own unit "
+                                         "and sense (a maximised objective's designs count above it). Default "
+                                         "[200, 20] for (1/V_T, Γ_pt); an N-variable job's default: 200 for "
+                                         "inv_volume, 20 for gamma_pt, 0 for margin, the widest stroke range "
+                                         "the variables allow, the spec's force_max/power_max; none (null "
+                                         "hypervolume) when an objective has no default.")
+
+
 class OptimizeJob(_JobCommon):
     kind: Literal["optimize"] = Field(..., json_schema_extra={"default": "optimize"})
-    algorithm: Literal["mogeo", "mopso", "nsga2"] = "mogeo"
+    algorithm: Literal["mogeo", "mopso", "nsga2", "nsga3"] = Field(
+        "mogeo", description="The optimiser; nsga3 (pymoo's NSGA-III, Das-Dennis directions) is meant for 3 "
+                             "or more objectives.")
     population: Int = Field(20, ge=4, description="Population size (at most max_population).")
     iterations: Int = Field(20, ge=1, description="Iterations (at most max_iterations; population x "
                                                   "iterations at most max_evaluations).")
     seed: Int = Field(0, ge=0, le=2**32 - 1)
+    hv_ref: Annotated[list[Finite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
+    variables: dict[VariableName, Pair] | None = VARIABLES_FIELD
+    objectives: list[ObjectiveName] | None = OBJECTIVES_FIELD
+    spec: dict | None = SPEC_FIELD
+    final_resolution: Resolution | None = Field(
+        None, description="N-variable job: the workspace grid at which the final front is evaluated again "
+                          "(default 'standard', or the finest named one under the server's limits); rows carry "
+                          "both (objectives at this one, objectives_search at resolution). Giving it makes the "
+                          "job an N-variable job.", examples=["standard"])
+
+
+class SampleJob(_JobCommon):
+    """A reference set over N design variables: n scrambled-Sobol or Latin-hypercube points (seeded), every
+    one evaluated (objectives, constraints) and their non-dominated feasible set."""
+
+    kind: Literal["sample"] = Field(..., json_schema_extra={"default": "sample"})
+    n: Int = Field(..., ge=1, description="Points (at most max_sweep_designs); Sobol's balance needs a power of 2.")
+    method: Literal["sobol", "lhs"] = Field("sobol", description="scipy.stats.qmc Sobol (scrambled) or "
+                                                                 "LatinHypercube.")
+    seed: Int = Field(0, ge=0, le=2**32 - 1)
+    hv_ref: Annotated[list[Finite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
+    variables: dict[VariableName, Pair] | None = VARIABLES_FIELD
+    objectives: list[ObjectiveName] | None = OBJECTIVES_FIELD
+    spec: dict | None = SPEC_FIELD
 
 
 class SweepJob(_JobCommon):
@@ -427,7 +485,7 @@ class EvaluateBatchJob(Strict):
     hv_ref: Annotated[list[PositiveFinite], Field(min_length=2, max_length=2)] | None = HV_REF_FIELD
 
 
-JobRequest = Annotated[Union[OptimizeJob, SweepJob, EvaluateBatchJob], Field(discriminator="kind")]
+JobRequest = Annotated[Union[OptimizeJob, SweepJob, EvaluateBatchJob, SampleJob], Field(discriminator="kind")]
 
 
 class JobCreated(Response):
@@ -438,7 +496,7 @@ class JobCreated(Response):
 
 class JobStatus(Response):
     id: str = Field(..., description="The job's id.")
-    kind: Literal["optimize", "sweep", "evaluate_batch"] = Field(..., description="The job's kind.")
+    kind: Literal["optimize", "sweep", "evaluate_batch", "sample"] = Field(..., description="The job's kind.")
     status: Literal["queued", "running", "succeeded", "failed", "cancelled"] = Field(
         ..., description="queued -> running -> succeeded | failed | cancelled (terminal states are final).")
     progress: float = Field(..., ge=0, le=1, description="Fraction done (iterations or chunks); never decreases.")
@@ -451,7 +509,7 @@ class JobStatus(Response):
 
 class JobSummary(Response):
     id: str
-    kind: Literal["optimize", "sweep", "evaluate_batch"]
+    kind: Literal["optimize", "sweep", "evaluate_batch", "sample"]
     status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
     progress: float = Field(..., ge=0, le=1)
     created_at: str = Field(..., description="ISO 8601, UTC.")
@@ -467,8 +525,46 @@ class JobList(Response):
 class ParetoPoint(Response):
     a: float = Field(..., description="Base radius a (m).")
     alpha: float = Field(..., description="Half-angle alpha (rad).")
-    inv_volume: float = Field(..., description="1/V_T (1/(m·rad³)).")
-    gamma_pt: float = Field(..., description="Γ_pt (W).")
+    inv_volume: float = Field(..., description="1/V_T (1/(m·rad³)); an N-variable job's at final_resolution "
+                                               "(the search's when the workspace is empty there).")
+    gamma_pt: float = Field(..., description="Γ_pt (W); as inv_volume.")
+    variables: dict[str, float] | None = Field(None, description="N-variable job: the design's variable values.")
+    objectives: dict[str, float | None] | None = Field(
+        None, description="N-variable job: the objectives at final_resolution (own unit and sense; null when "
+                          "the design has none there).")
+    objectives_search: dict[str, float | None] | None = Field(
+        None, description="N-variable job: the objectives as the search evaluated them (at resolution).")
+    feasible: bool | None = Field(None, description="N-variable job: every constraint met at final_resolution "
+                                                    "(non-empty workspace, the spec).")
+    feasible_search: bool | None = Field(None, description="N-variable job: feasible at the search's resolution "
+                                                           "(every front design is).")
+    reasons: list[str] | None = Field(None, description="N-variable job: why the design is not feasible at "
+                                                        "final_resolution (empty when it is).")
+    meets_spec: bool | None = Field(None, description="N-variable job with a spec: the check's verdict.")
+
+
+class SpecRow(Response):
+    """One design of an N-variable job (a sample point, or a closest design when none is feasible)."""
+
+    variables: dict[str, float] | None = Field(None, description="The design's variable values.")
+    a: float = Field(..., description="Base radius a (m).")
+    alpha: float = Field(..., description="Half-angle alpha (rad).")
+    objectives: dict[str, float | None] | None = Field(None, description="The objectives (null: none).")
+    feasible: bool | None = Field(None, description="Every constraint met.")
+    reasons: list[str] | None = Field(None, description="Why it is not feasible.")
+    meets_spec: bool | None = Field(None, description="The spec check's verdict (null without a spec or when "
+                                                      "the model is invalid).")
+    inv_volume: float | None = Field(None, description="1/V_T (1/(m·rad³)); null when empty.")
+    gamma_pt: float | None = Field(None, description="Γ_pt (W); null when empty.")
+    volume: float | None = Field(None, description="V_T (m·rad³).")
+    n_feasible: int | None = Field(None, description="Feasible grid points.")
+    kci_max: float | None = Field(None, description="Largest KCI (1).")
+    empty: bool | None = Field(None, description="True when the workspace is empty.")
+    empty_reason: str | None = Field(None, description="Why the workspace is empty.")
+    infeasibility: float | None = Field(None, description="0 when non-empty; > 0 for an empty workspace.")
+    cached: bool | None = Field(None, description="True when the evaluation came from the cache.")
+    failed: bool = Field(False, description="True when this design could not be evaluated (see error).")
+    error: str | None = Field(None, description="Why the evaluation failed.")
 
 
 class DesignRow(Response):
@@ -497,7 +593,7 @@ class JobResult(Response):
     wall_s, resolution. A sweep adds grid, n_a, n_alpha, failed; an evaluate_batch adds results, failed; an
     optimize adds algorithm, history, iterations, cache_misses, seed, population."""
 
-    kind: Literal["optimize", "sweep", "evaluate_batch"] = Field(..., description="The job's kind.")
+    kind: Literal["optimize", "sweep", "evaluate_batch", "sample"] = Field(..., description="The job's kind.")
     pareto: list[ParetoPoint] = Field(..., description="Non-dominated designs (both objectives minimised), "
                                                        "sorted by inv_volume.")
     hypervolume: float | None = Field(..., description="Hypervolume of the front w.r.t. hv_ref "
@@ -515,13 +611,30 @@ class JobResult(Response):
     results: list[DesignRow] | None = Field(None, description="evaluate_batch: one row per design, in "
                                                               "request order.")
     failed: int | None = Field(None, description="Sweep/evaluate_batch: designs that could not be evaluated.")
-    algorithm: Literal["mogeo", "mopso", "nsga2"] | None = Field(None, description="Optimize: the optimiser.")
+    algorithm: Literal["mogeo", "mopso", "nsga2", "nsga3"] | None = Field(None, description="Optimize: the optimiser.")
     history: list[list[float | None]] | None = Field(
         None, description="Optimize: [evaluations, hypervolume] after each iteration.")
     iterations: int | None = Field(None, description="Optimize: iterations run.")
     cache_misses: int | None = Field(None, description="Optimize: evaluations computed.")
     seed: int | None = Field(None, description="Optimize: the random seed.")
     population: int | None = Field(None, description="Optimize: the population size.")
+    final_resolution: Resolution | None = Field(None, description="N-variable optimize: the grid of the final "
+                                                                  "front's evaluation (its rows' objectives).")
+    hypervolume_search: float | None = Field(None, description="N-variable job: the front's hypervolume at the "
+                                                               "search's resolution (hypervolume: at "
+                                                               "final_resolution, its feasible designs).")
+    variable_names: list[str] | None = Field(None, description="N-variable job: the variables, in x order.")
+    objective_names: list[str] | None = Field(None, description="N-variable job: the objectives, in hv_ref order.")
+    objective_units: list[str] | None = Field(None, description="N-variable job: their units.")
+    objective_directions: list[Literal["min", "max"]] | None = Field(None, description="N-variable job: "
+                                                                                       "minimised or maximised.")
+    closest: list[SpecRow] | None = Field(None, description="N-variable job with no feasible design: the "
+                                                            "least-violating designs found, with reasons.")
+    reasons: list[str] | None = Field(None, description="N-variable job with no feasible design: why (the "
+                                                        "closest designs' reasons, each once).")
+    samples: list[SpecRow] | None = Field(None, description="Sample: every point, in sample order.")
+    method: Literal["sobol", "lhs"] | None = Field(None, description="Sample: the sampling method.")
+    n: int | None = Field(None, description="Sample: the points asked for.")
 
 
 # ---- misc -------------------------------------------------------------------------------------------

@@ -31,9 +31,11 @@ from .config import Settings
 from .errors import InvalidInput, ServiceError, ServiceUnavailable
 from .evaluation import evaluate_cached
 from .executor import Executor
-from .job_specs import base_design, hv_reference, job_designs, make_problem
+from .job_specs import (DEFAULT_FINAL_RESOLUTION, base_design, hv_reference, is_spec_job, job_designs,
+                        make_problem, make_spec_problem)
 from .jobs import CANCELLED, FAILED, SUCCEEDED, TERMINAL, JobStore
 from .results import design_row, failed_row, optimize_result, pareto_of
+from . import design_jobs
 
 log = logging.getLogger("rpsp_services.runner")
 
@@ -144,6 +146,8 @@ class JobRunner:
                 reason = (f"not evaluated: chunk {index} was started {attempt - 1} times and never finished "
                           "(its worker was killed or hit the hard time limit each time)")
                 rows = [failed_row(d, reason) for d in part]
+            elif spec["kind"] == "sample":
+                rows = self._sample_rows(spec, part)
             else:
                 rows = self._evaluate_rows(part, spec.get("resolution", "standard"))
             n_done = self.store.set_chunk_result(job_id, index, rows)
@@ -179,6 +183,25 @@ class JobRunner:
                 rows.append(failed_row(d, f"{exc.__class__.__name__}: {exc}"))
         return rows
 
+    def _sample_rows(self, spec: dict, part: list[dict]) -> list[dict]:
+        """A sample job's rows of ``part``, design by design through the cache (a failing design gets a
+        failed row with the reason, as in a sweep)."""
+        def evaluate_fn(designs, resolution):
+            return evaluate_cached(designs, resolution, self.cache, compute=self.executor.compute)
+
+        rows: list[dict] = []
+        for d in part:
+            try:
+                rows += design_jobs.sample_rows(spec, [d], evaluate_fn)
+            except ServiceUnavailable:
+                raise
+            except Exception as exc:
+                if _is_time_limit(exc):
+                    raise
+                log.exception("sample design %s failed", d.get("variables"))
+                rows.append(dict(failed_row(d, f"{exc.__class__.__name__}: {exc}"), variables=d.get("variables")))
+        return rows
+
     def finalize(self, job_id: str) -> None:
         if self.store.get(job_id)["status"] in TERMINAL:
             return
@@ -194,6 +217,12 @@ class JobRunner:
         failed = [r for r in rows if r.get("failed")]
         if rows and len(failed) == len(rows):
             self.store.finish(job_id, FAILED, f"every design failed; the first: {failed[0].get('error')}")
+            return
+        if spec["kind"] == "sample":
+            result = design_jobs.sample_result(rows, spec)
+            result["wall_s"] = _elapsed(self.store.get(job_id))
+            msg = f"{len(rows)} designs sampled" + (f", {len(failed)} failed (see their rows)" if failed else "")
+            self.store.finish(job_id, SUCCEEDED, msg, result=result)
             return
         pareto, hv, ref = pareto_of(rows, hv_reference(spec))
         hits = sum(1 for r in rows if r.get("cached"))
@@ -240,7 +269,14 @@ class JobRunner:
                     counts["hits" if v["cached"] else "misses"] += 1
                 return values  # DesignProblem reads the cached dicts (Mapping) as it reads DesignEvaluation
 
-            problem = make_problem(spec, evaluate_fn)
+            def evaluate_designs(designs, res):  # an N-variable job's: design dicts at a resolution
+                values = evaluate_cached(designs, res, self.cache, compute=self.executor.compute)
+                for v in values:
+                    counts["hits" if v["cached"] else "misses"] += 1
+                return values
+
+            spec_job = is_spec_job(spec)
+            problem = make_spec_problem(spec, evaluate_designs) if spec_job else make_problem(spec, evaluate_fn)
 
             def callback(fraction, value, info):
                 it = info.get("iteration") if isinstance(info, dict) else None
@@ -261,7 +297,13 @@ class JobRunner:
                 self.store.set_progress(job_id, 0.0, "handed back: its worker is shutting down; the next "
                                                      "worker replays it from the cache")
                 raise JobHandedBack(job_id)
-            result = optimize_result(res, problem, counts, spec)
+            if spec_job:  # the front again at the final resolution (through the cache)
+                final_res = spec.get("final_resolution") or DEFAULT_FINAL_RESOLUTION
+                self.store.set_progress(job_id, 1.0, f"re-evaluating the front at {final_res}")
+                final_rows = problem.details(res.X, final_res) if len(res.X) else []
+                result = design_jobs.spec_optimize_result(res, problem, counts, spec, final_rows)
+            else:
+                result = optimize_result(res, problem, counts, spec)
             result["wall_s"] = _elapsed(self.store.get(job_id))
             self.store.finish(job_id, SUCCEEDED, f"{result['evaluations']} evaluations", result=result)
         finally:

@@ -9,7 +9,7 @@ one as its negative), G = ``[workspace]`` or ``[workspace, spec]``:
   (``s_min >= s_max``, ...; an infeasible design with the model's reason, not an exception);
 * ``spec`` (when a spec is given): 0 when :func:`rpsp.spec.check_design` says ``meets_spec``; else the
   envelope's shortfall ``max(-margin, 0)`` plus the largest relative excess over an actuator limit
-  (``force_peak/force_max - 1``, ...), at least 1e-6, or 1.0 when the check fails for another reason (a
+  (peak |F_i|/force_max − 1, peak |ṡ_i|/speed_max − 1, peak leg power/power_max − 1), or 1.0 when the check fails for another reason (a
   path violation, a singular instant) or cannot run.
 
 Objectives that a design does not have (an empty workspace has no V_T or Γ_pt; an invalid model has no
@@ -91,6 +91,10 @@ def _limit(spec, name: str) -> float | None:
     return _num(v)
 
 
+def _seq(v) -> list:
+    return [] if v is None else list(np.asarray(v, dtype=float).reshape(-1))
+
+
 def _check_summary(spec, model) -> dict:
     """Run the spec check of ``model``: its force/power peaks, margin, verdict, reasons, graded violation."""
     from rpsp.spec import check_design
@@ -99,9 +103,10 @@ def _check_summary(spec, model) -> dict:
     env = getattr(chk, "envelope", None)
     margin = _num(getattr(env, "margin", None)) if env is not None else None
     dcs = list(getattr(chk, "duty_cycles", None) or [])
-    forces = [abs(float(f)) for dc in dcs for f in (getattr(dc, "force_peak", None) or [])]
-    speeds = [abs(float(s)) for dc in dcs for s in (getattr(dc, "speed_peak", None) or [])]
+    forces = [abs(float(f)) for dc in dcs for f in _seq(getattr(dc, "force_peak", None))]
+    speeds = [abs(float(s)) for dc in dcs for s in _seq(getattr(dc, "speed_peak", None))]
     powers = [float(getattr(dc, "power_peak")) for dc in dcs if getattr(dc, "power_peak", None) is not None]
+    leg_powers = [abs(float(p)) for dc in dcs for p in _seq(getattr(dc, "leg_power_peak", None))]
     force_peak = max(forces) if forces and all(math.isfinite(f) for f in forces) else None
     power_peak = max(powers) if powers and all(math.isfinite(p) for p in powers) else None
     meets = bool(getattr(chk, "meets_spec", False))
@@ -113,7 +118,7 @@ def _check_summary(spec, model) -> dict:
         excess = [value / lim - 1.0
                   for value, lim in ((force_peak, _limit(spec, "force_max")),
                                      (max(speeds) if speeds else None, _limit(spec, "speed_max")),
-                                     (power_peak, _limit(spec, "power_max")))
+                                     (max(leg_powers) if leg_powers else None, _limit(spec, "power_max")))
                   if value is not None and lim is not None and lim > 0]
         v += max(max(excess), 0.0) if excess else 0.0
         # not met for a reason the graded parts do not see (a path violation, a singular instant): 1.0
@@ -191,7 +196,7 @@ class SpecProblem(Problem):
         ref = []
         for o in self.objectives:
             if o.name in _HV_REF:
-                ref.append(o.sign * _HV_REF[o.name])
+                ref.append(o.sign * _HV_REF[o.name] + 0.0)
             elif o.name == "stroke_range":
                 b = {v.name: (v.lo, v.hi) for v in self.variables}
                 s_max = b.get("s_max", (None, self.base_model.s_max))[1]

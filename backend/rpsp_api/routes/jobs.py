@@ -1,4 +1,4 @@
-"""Jobs: create (optimize, sweep, evaluate_batch; 202 with the status and result URLs), list, status, cancel,
+"""Jobs: create (optimize, sweep, evaluate_batch, sample; 202 with the status and result URLs), list, status, cancel,
 result."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from fastapi import APIRouter, Query, Request
 from rpsp_services import job_specs
 
 from ..deps import (ClientDep, ServicesDep, SettingsDep, check_max, check_resolution, default_resolution,
-                    default_within)
+                    default_within, fitting_resolutions)
 from ..schemas import (ErrorMessage, EvaluateBatchJob, JobCreated, JobList, JobRequest, JobResult, JobStatus,
-                       OptimizeJob, SweepJob)
+                       OptimizeJob, SampleJob, SweepJob)
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -29,6 +29,14 @@ def _check_limits(job, settings) -> None:
         check_max(("body", "iterations"), "max_iterations", job.iterations, settings.max_iterations, "iterations")
         check_max(("body", "iterations"), "max_evaluations", job.population * (job.iterations + 1),
                   settings.max_evaluations, "population x (iterations + 1) evaluations")
+        if job_specs.is_spec_job(job.model_dump(include=set(job_specs.SPEC_FIELDS))):
+            if job.final_resolution is None:  # 'standard', or the finest named one within the limits (the
+                fit = fitting_resolutions(settings)  # search's own when none fits)
+                job.final_resolution = (job_specs.DEFAULT_FINAL_RESOLUTION if job_specs.DEFAULT_FINAL_RESOLUTION in fit
+                                        else fit[-1] if fit else job.resolution)
+            check_resolution(settings, job.final_resolution, ("body", "final_resolution"))
+    elif isinstance(job, SampleJob):
+        check_max(("body", "n"), "max_sweep_designs", job.n, settings.max_sweep_designs, "sample points")
     elif isinstance(job, SweepJob):
         check_max(("body", "n_alpha"), "max_sweep_designs", job.n_a * job.n_alpha, settings.max_sweep_designs,
                   "n_a x n_alpha designs")
@@ -41,7 +49,7 @@ def _check_limits(job, settings) -> None:
              responses={429: {"model": ErrorMessage, "description": "Too many queued or running jobs "
                                                                     "for this client (max_jobs_per_client)."}})
 def create_job(job: JobRequest, request: Request, services: ServicesDep, settings: SettingsDep, client: ClientDep):
-    """Start an optimize, sweep or evaluate_batch job; poll its status_url."""
+    """Start an optimize, sweep, evaluate_batch or sample job; poll its status_url."""
     _check_limits(job, settings)
     spec = job.model_dump(mode="json")
     job_specs.validate_job_spec(spec)  # bad params/bounds/resolution -> 422 now, not a failed job later
