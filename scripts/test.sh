@@ -6,7 +6,8 @@
 #    apt-get when missing and running as root; otherwise a message says what to install.
 # 3. Redis for the tests: RPSP_TEST_REDIS_URL points at 127.0.0.1:6379 when that answers, else at a private
 #    redis-server on a free port, stopped on exit (RPSP_TEST_PRIVATE_REDIS=1 forces the private one).
-# 4. `python -m pytest "$@"` runs every test. Exits non-zero on any failure, and when no test ran.
+# 4. Numba's on-disk cache filled once (rpsp._fast._warmup), so test processes load the kernels, not compile them.
+# 5. `python -m pytest "$@"` runs every test. Exits non-zero on any failure, and when no test ran.
 # Needs no stdin and no terminal (CI=true bash .ci/run </dev/null).
 set -euo pipefail
 
@@ -110,6 +111,14 @@ elif command -v redis-server >/dev/null 2>&1 && command -v redis-cli >/dev/null 
 else
     rpsp_log "warning: no redis-server; tests that need Redis will be skipped"
 fi
+
+# --- Numba's cache, once -----------------------------------------------------------------------------
+# compile every kernel into numba's on-disk cache before the tests start worker, API and pool processes in
+# parallel: each would otherwise compile the same kernels at once (minutes on 2 cores, past the tests'
+# start-up timeouts)
+t_warm=$(date +%s)
+python -c "from rpsp._fast._warmup import warmup; warmup()"
+rpsp_log "numerical kernels compiled or loaded in $(( $(date +%s) - t_warm )) s"
 
 # --- Tests -----------------------------------------------------------------------------------------------
 set +e
