@@ -1,7 +1,7 @@
-"""``rpsp``: serve the API (and the explorer), run a worker, evaluate/optimise/sweep designs from the shell,
-print the OpenAPI document, reproduce the report.
+"""``rpsp``: serve the API (and the explorer), run a worker, evaluate/optimise/sweep designs and check one against a
+specification from the shell, print the OpenAPI document, reproduce the report.
 
-``evaluate``, ``optimize`` and ``sweep`` call the core directly (no server), after validating their options
+``evaluate``, ``check``, ``optimize`` and ``sweep`` call the core directly (no server), after validating their options
 as the API validates the same request: its request models (``rpsp_api.schemas``), its limits
 (``rpsp_services.Settings`` from the environment, checked by ``rpsp_api``'s own functions) and the services'
 check with the core (``rpsp_services.job_specs``). ``sweep`` is the core's :func:`rpsp.objectives.sweep` on
@@ -43,7 +43,8 @@ class _Parser(argparse.ArgumentParser):
 OPTIONS = {"a": "--a", "alpha": "--alpha", "preset": "--preset", "params": "--params",
            "resolution": "--resolution", "algorithm": "--algorithm", "population": "--population",
            "iterations": "--iterations", "seed": "--seed", "n_a": "--n-a", "n_alpha": "--n-alpha",
-           "processes": "--processes", "a_bounds": "--a-bounds", "alpha_bounds": "--alpha-bounds"}
+           "processes": "--processes", "a_bounds": "--a-bounds", "alpha_bounds": "--alpha-bounds",
+           "spec": "--spec"}
 #: limits on a product of options
 LIMIT_OPTIONS = {"max_evaluations": "--population x (--iterations + 1)", "max_sweep_designs": "--n-a x --n-alpha"}
 _WRAPPERS = {"body", "design", "optimize", "sweep", "evaluate_batch"}
@@ -362,6 +363,87 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def _spec_file(path: str) -> dict:
+    try:
+        with open(path) as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise UsageError("--spec", f"cannot read {path!r} ({exc.strerror or exc})") from None
+    try:
+        spec = json.loads(text)
+    except ValueError as exc:
+        raise UsageError("--spec", f"{path!r} is not valid JSON ({exc})") from None
+    if not isinstance(spec, dict):
+        raise UsageError("--spec", f"{path!r} must hold a JSON object (envelope, duty_cycles, limits), got "
+                                   f"{type(spec).__name__}")
+    return spec
+
+
+def _legs(label: str, values: list, fmt: str = "{:>11.6g}") -> str:
+    return f"  {label:<18}" + "".join("{:>11}".format("none") if v is None else fmt.format(v) for v in values)
+
+
+def _print_check(design: dict, d: dict) -> None:
+    print(f"design a = {design['a']:g} m, alpha = {design['alpha']:g} rad (preset {design['preset']}"
+          + (f", params {json.dumps(design['params'])}" if design.get("params") else "") + ")")
+    print(f"meets spec: {'yes' if d['meets_spec'] else 'no'}")
+    for r in d["reasons"]:
+        print(f"  - {r}")
+    env = d["envelope"]
+    if env is not None:
+        state = "contained" if env["contained"] else "NOT contained"
+        print(f"envelope: {state} ({env['n_points']} points, {env['n_infeasible']} infeasible), margin "
+              f"{_show(env['margin'])} (binding {env['binding_constraint']} at {_show(env['worst_pose'])})")
+    for c in d["duty_cycles"]:
+        lim = "within limits" if c["within_limits"] else "exceeds " + ", ".join(c["exceeded"])
+        print(f"duty cycle {c['name']!r} ({c['n_samples']} samples over {_show(c['duration'])} s): {lim}")
+        print(f"  {'':<18}" + "".join(f"{f'leg {i + 1}':>11}" for i in range(4)))
+        print(_legs("force peak (N)", c["force_peak"]))
+        print(_legs("force RMS (N)", c["force_rms"]))
+        print(_legs("speed peak (m/s)", c["speed_peak"]))
+        print(_legs("power peak (W)", c["leg_power_peak"]))
+        print(f"  total input power: peak {_show(c['power_peak'])} W, min {_show(c['power_min'])} W; energy per "
+              f"cycle: net {_show(c['energy'])} J, positive part {_show(c['energy_positive'])} J")
+        sing = _show(c["singular_times"]) + " s" if c["singular_times"] else "none"
+        viol = ", ".join(c["violations"]) or "none"
+        print(f"  KCI min {_show(c['kci_min'])}; singular instants: {sing}; near-singular samples: "
+              f"{c['n_near_singular']}; constraint violations: {viol}")
+
+
+def cmd_check(args) -> int:
+    """``POST /api/v1/designs/check`` without a server: same checks (request model, n_samples limit, the
+    core's spec validation), the core's numbers."""
+    from rpsp_api.deps import check_max, default_within
+    from rpsp_api.schemas import DesignCheckRequest, SampledTrajectory
+    from rpsp_services import design_check
+    from rpsp_services.errors import InvalidInput
+
+    spec = _spec_file(args.spec)
+    req = _validated(DesignCheckRequest, {"design": _design(args), "spec": spec})
+    settings = _settings()
+    for i, cycle in enumerate(req.spec.duty_cycles):
+        default_within(cycle, "n_samples", settings.max_trajectory_samples)
+        _checked(check_max, ("body", "spec", "duty_cycles", i, "n_samples"), "max_trajectory_samples",
+                 cycle.n_samples, settings.max_trajectory_samples, "n_samples")
+        if isinstance(cycle.trajectory, SampledTrajectory):
+            _checked(check_max, ("body", "spec", "duty_cycles", i, "trajectory", "t"), "max_trajectory_samples",
+                     len(cycle.trajectory.t), settings.max_trajectory_samples, "trajectory samples")
+    design = req.design.model_dump()
+    try:
+        d = design_check.check_design(design, req.spec.model_dump(exclude_none=True))
+    except InvalidInput as exc:
+        if exc.loc[1:2] == ("spec",):  # the core's message starts with the field's path
+            raise UsageError("--spec", exc.message) from None
+        raise input_error([{"type": "value_error", "loc": exc.loc, "msg": exc.message}]) from None
+    for k in ("cached", "key", "wall_s"):
+        d.pop(k, None)
+    if args.json:
+        _emit(d, None)
+    else:
+        _print_check(design, d)
+    return 0
+
+
 def cmd_optimize(args) -> int:
     """An optimize job (``POST /api/v1/jobs``, kind optimize) run here, with a bar over the iterations."""
     spec = _job(args, "optimize", algorithm=args.algorithm, population=args.population,
@@ -517,6 +599,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     _design_args(p)
     p.set_defaults(fn=cmd_evaluate)
+
+    p = sub.add_parser("check", help="one design against a spec: envelope, duty-cycle sizing, limits (calls the "
+                                     "core, no server)")
+    p.add_argument("--a", type=float, required=True, help="base radius a (m)")
+    p.add_argument("--alpha", type=float, required=True, help="P-joint half-angle alpha (rad)")
+    p.add_argument("--spec", required=True, help="JSON file: {envelope, duty_cycles, limits} (docs/specs.md)")
+    p.add_argument("--json", action="store_true", help="print JSON (POST /api/v1/designs/check's answer)")
+    _design_args(p)
+    p.set_defaults(fn=cmd_check)
 
     p = sub.add_parser("optimize", help="a Pareto front by MOGEO, MOPSO or NSGA-II (progress on stderr)")
     p.add_argument("--algorithm", default="mogeo", help="mogeo | mopso | nsga2")
