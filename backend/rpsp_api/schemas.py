@@ -449,7 +449,11 @@ class OptimizeJob(_JobCommon):
     hv_ref: Annotated[list[Finite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
     variables: dict[VariableName, Pair] | None = VARIABLES_FIELD
     objectives: list[ObjectiveName] | None = OBJECTIVES_FIELD
-    spec: dict | None = SPEC_FIELD
+    spec: DesignSpec | None = SPEC_FIELD
+
+    @field_serializer("spec")
+    def _ser_spec(self, spec):
+        return None if spec is None else spec.model_dump(mode="json", exclude_none=True)
     final_resolution: Resolution | None = Field(
         None, description="N-variable job: the workspace grid at which the final front is evaluated again "
                           "(default 'standard', or the finest named one under the server's limits); rows carry "
@@ -469,7 +473,11 @@ class SampleJob(_JobCommon):
     hv_ref: Annotated[list[Finite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
     variables: dict[VariableName, Pair] | None = VARIABLES_FIELD
     objectives: list[ObjectiveName] | None = OBJECTIVES_FIELD
-    spec: dict | None = SPEC_FIELD
+    spec: DesignSpec | None = SPEC_FIELD
+
+    @field_serializer("spec")
+    def _ser_spec(self, spec):
+        return None if spec is None else spec.model_dump(mode="json", exclude_none=True)
 
 
 class SweepJob(_JobCommon):
