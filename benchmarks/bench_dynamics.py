@@ -1,18 +1,23 @@
 """Poses per second of the core's kernels, single-threaded, on 100,000 poses.
 
-    .venv/bin/python benchmarks/bench_dynamics.py [--n 100000] [--repeat 3]
+    .venv/bin/python benchmarks/bench_dynamics.py [--n 100000] [--repeat 3] [--baseline REF [--after REF2] [--rounds 3]]
 
 Prints inverse kinematics + constraints (eqs. 96c-g; KCI only where the others hold, as the workspace
 evaluation does it, and KCI at every pose), Jacobians with KCI, full inverse dynamics (M, Coriolis, gravity,
 actuator forces) and the leg-power tensor of λ_pt. Run it with OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 so the
-figures are one core's; times are CPU seconds of the process (best of --repeat).
+figures are one core's; times are CPU seconds of the process (best of --repeat). With ``--baseline REF`` the
+same measurements run alternately against the core of commit REF (a git worktree, benchmarks/_baseline.py)
+and this tree's (or commit REF2's), ``--rounds`` times each, and the table gives both and the speed-up.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -32,39 +37,69 @@ def best_of(fn, repeat):
     return min(ts)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=100_000)
-    ap.add_argument("--repeat", type=int, default=3)
-    args = ap.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+def measure(n: int, repeat: int) -> dict:
+    import rpsp
     rng = np.random.default_rng(0)
-    n = args.n
     model = make_model(0.83, 0.46)
     # poses drawn from the design's workspace box (h within the stroke limits, tilts within gamma_max)
     q = np.column_stack([rng.uniform(1.45, 2.2, n), rng.uniform(-0.7, 0.7, (n, 2)), rng.uniform(-1.2, 1.2, n)])
     qd, qdd = rng.normal(size=(n, 4)), rng.normal(size=(n, 4))
+    evaluate_constraints(model, q[:2])  # compile or load the kernels outside the timings
+    actuator_forces(dynamics_terms(model, q[:2], qd[:2], qdd[:2]))
+    leg_power_tensor(model, q[:2])
     rows = []
 
     rows.append(("constraints eqs. 96c-g (KCI where the others hold)",
-                 best_of(lambda: evaluate_constraints(model, q), args.repeat)))
+                 best_of(lambda: evaluate_constraints(model, q), repeat)))
     feas = evaluate_constraints(model, q).feasible.mean()
     rows.append(("constraints eqs. 96c-f (no KCI)",
-                 best_of(lambda: evaluate_constraints(model, q, with_kci=False), args.repeat)))
+                 best_of(lambda: evaluate_constraints(model, q, with_kci=False), repeat)))
     rows.append(("inverse kinematics: s, b, f, A, B, C, R arrays",
-                 best_of(lambda: inverse_kinematics(model, q), args.repeat)))
-    rows.append(("Jacobians J_inv, J_fwd, J_pm, J_s + KCI at every pose", best_of(lambda: jacobians(model, q), args.repeat)))
+                 best_of(lambda: inverse_kinematics(model, q), repeat)))
+    rows.append(("Jacobians J_inv, J_fwd, J_pm, J_s + KCI at every pose", best_of(lambda: jacobians(model, q), repeat)))
 
     def inv_dyn():
         actuator_forces(dynamics_terms(model, q, qd, qdd))
 
-    rows.append(("inverse dynamics (M, Coriolis, gravity, forces)", best_of(inv_dyn, args.repeat)))
+    rows.append(("inverse dynamics (M, Coriolis, gravity, forces)", best_of(inv_dyn, repeat)))
     m = min(n, 20_000)
-    t_tensor = best_of(lambda: leg_power_tensor(model, q[:m]), args.repeat) * n / m
+    t_tensor = best_of(lambda: leg_power_tensor(model, q[:m]), repeat) * n / m
     rows.append(("leg-power tensor S (N,4,4,4) for lambda_pt", t_tensor))
-    print(f"{n} poses, design (0.83, 0.46), preset default; feasible fraction {feas:.3f}; single thread")
+    return {"rpsp_path": str(Path(rpsp.__file__).resolve()), "n": n, "feasible": float(feas), "rows": rows}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=100_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--baseline", default=None, help="a git commit to compare with, alternately in this run")
+    ap.add_argument("--after", default=None, help="with --baseline: a commit instead of this working tree")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds per tree with --baseline")
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.json:
+        print(json.dumps(measure(args.n, args.repeat)))
+        return
+    n = args.n
+    if args.baseline:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _baseline import alternate
+        print(f"load average {os.getloadavg()[0]:.2f} at start")
+        sha, label, before, after = alternate(Path(__file__).resolve(), ["--n", str(n), "--repeat", str(args.repeat)],
+                                              args.baseline, args.rounds, args.after)
+        tb = [min(r["rows"][i][1] for r in before) for i in range(len(before[0]["rows"]))]
+        ta = [min(r["rows"][i][1] for r in after) for i in range(len(after[0]["rows"]))]
+        print(f"{n} poses, design (0.83, 0.46); before = commit {sha[:10]}, after = {label}; poses/s, single thread")
+        print(f"{'kernel':58s} {'before':>12s} {'after':>12s} {'speed-up':>9s}")
+        for (name, _), b, a in zip(after[0]["rows"], tb, ta):
+            print(f"{name:58s} {n / b:12,.0f} {n / a:12,.0f} {b / a:8.2f}x")
+        print(f"load average {os.getloadavg()[0]:.2f} at the end")
+        return
+    res = measure(n, args.repeat)
+    print(f"{n} poses, design (0.83, 0.46), preset default; feasible fraction {res['feasible']:.3f}; single thread")
     print(f"{'kernel':58s} {'cpu s':>8s} {'poses/s':>12s}")
-    for name, t in rows:
+    for name, t in res["rows"]:
         print(f"{name:58s} {t:8.3f} {n / t:12,.0f}")
 
 

@@ -2,7 +2,8 @@
 
 * :mod:`.kinematics` — the constraints of eqs. 96c-f and the KCI per pose (``rpsp.kinematics``);
 * :mod:`.dynamics` — Kane's equations and the leg-power tensor of λ_pt (``rpsp.dynamics``);
-* :mod:`.power` — the λ_pt maximiser (``rpsp.objectives.power``);
+* :mod:`.power` — the λ_pt maximiser, and the tensor and maximiser per chunk of poses in cache
+  (``rpsp.objectives.power``);
 * :mod:`.workspace` — every constraint on the workspace lattice, its boundary sub-points and the violation
   report of an empty design (``rpsp.objectives.workspace`` and ``.evaluate``);
 
@@ -23,9 +24,9 @@ from ._numba import HAVE_NUMBA
 from ._warmup import warmup
 from .dynamics import dynamics_terms_fast, leg_power_tensor_fast
 from .kinematics import constraints_fast, kci_fast
-from .power import MAXIMISE_CHUNK, maximise_power_fast
+from .power import LAMBDA_CHUNK, MAXIMISE_CHUNK, lambda_fast, maximise_power_fast
 from .workspace import grid_constraints, grid_violations, subcells_feasible
 
-__all__ = ["HAVE_NUMBA", "MAXIMISE_CHUNK", "constraints_fast", "dynamics_terms_fast", "grid_constraints",
-           "grid_violations", "kci_fast", "leg_power_tensor_fast", "maximise_power_fast", "subcells_feasible",
-           "warmup"]
+__all__ = ["HAVE_NUMBA", "LAMBDA_CHUNK", "MAXIMISE_CHUNK", "constraints_fast", "dynamics_terms_fast",
+           "grid_constraints", "grid_violations", "kci_fast", "lambda_fast", "leg_power_tensor_fast",
+           "maximise_power_fast", "subcells_feasible", "warmup"]

@@ -68,7 +68,12 @@ def jsqrt(x):
 @inline
 def jsincos(x):
     """(sin x, cos x) as jets."""
-    s0, k0 = np.sin(x[0]), np.cos(x[0])
+    return jsincos_at(np.sin(x[0]), np.cos(x[0]), x)
+
+
+@inline
+def jsincos_at(s0, k0, x):
+    """(sin x, cos x) as jets, given s0 = sin x₀ and k0 = cos x₀ (computed once for several curves)."""
     x11 = x[1] * x[1]
     return (s0, k0 * x[1], k0 * x[2] - 0.5 * s0 * x11), (k0, -s0 * x[1], -s0 * x[2] - 0.5 * k0 * x11)
 

@@ -8,7 +8,7 @@ import numpy as np
 from ._numba import HAVE_NUMBA
 from .dynamics import dynamics_terms_fast, leg_power_tensor_fast
 from .kinematics import constraints_fast, kci_fast
-from .power import maximise_power_fast
+from .power import lambda_fast, maximise_power_fast
 from .workspace import grid_constraints, grid_violations, subcells_feasible
 
 
@@ -40,3 +40,4 @@ def warmup() -> None:
     grid_constraints(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     maximise_power_fast(S, *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5,
                         restart_ratio=0.75)
+    lambda_fast(m, q, *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5, restart_ratio=0.75)

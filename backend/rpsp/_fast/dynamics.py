@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jets import coef, cross, jdiv, jsincos, jvec
+from ._jets import coef, cross, jdiv, jsincos_at, jvec
 from ._legs import leg_vectors
 from ._numba import inline, kernel
 from ._pack import pack
@@ -224,6 +224,10 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
     pmasses = (p.m_mp, p.m_sc, p.m_pl)
     d_sc, I_rot, J_axis, grav = p.d_sc, p.I_rot, p.J_axis, p.g
     for n in range(N):
+        # the angles' sines and cosines, once for the five curves
+        s1, k1 = np.sin(q[n, 1]), np.cos(q[n, 1])
+        s2, k2 = np.sin(q[n, 2]), np.cos(q[n, 2])
+        s3, k3 = np.sin(q[n, 3]), np.cos(q[n, 3])
         for k in range(5):
             if k == 0:
                 c1 = (qd[n, 0], qd[n, 1], qd[n, 2], qd[n, 3])
@@ -231,9 +235,9 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
             else:
                 c1 = (1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0, 1.0 if k == 3 else 0.0, 1.0 if k == 4 else 0.0)
                 c2 = (0.0, 0.0, 0.0, 0.0)
-            sx, cx = jsincos((q[n, 1], c1[1], c2[1]))
-            sy, cy = jsincos((q[n, 2], c1[2], c2[2]))
-            sz, cz = jsincos((q[n, 3], c1[3], c2[3]))
+            sx, cx = jsincos_at(s1, k1, (q[n, 1], c1[1], c2[1]))
+            sy, cy = jsincos_at(s2, k2, (q[n, 2], c1[2], c2[2]))
+            sz, cz = jsincos_at(s3, k3, (q[n, 3], c1[3], c2[3]))
             X, Y, Z = frame(sx, cx, sy, cy, sz, cz)
             X0, X1, X2 = coef(X, 0), coef(X, 1), coef(X, 2)
             Y0, Y1, Y2 = coef(Y, 0), coef(Y, 1), coef(Y, 2)

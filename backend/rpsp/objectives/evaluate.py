@@ -13,7 +13,7 @@ import numpy as np
 
 from ..dynamics import leg_power_tensor
 from ..model import Model
-from .power import PowerMaximum, maximise_power
+from .power import PowerMaximum, maximise_power, maximise_power_at
 from .resolution import Resolution, resolve_resolution
 from .workspace import Workspace, feasible_set, feasible_slice
 
@@ -62,6 +62,8 @@ def power_maximum(model: Model, q: np.ndarray, D: float = 1.0, convention: str =
     D = check_D(D)
     check_convention(convention)
     q = np.atleast_2d(np.asarray(q, dtype=float))
+    if convention == "twist":  # tensor and maximiser per chunk of poses in cache when compiled (power.py)
+        return maximise_power_at(model, q, D=D)
     lam = np.empty(q.shape[0])
     nu = np.empty((q.shape[0], 4))
     res = np.empty(q.shape[0])

@@ -294,3 +294,40 @@ def maximise_power(S: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float 
             found.append(nxt)
             A[np.setdiff1d(rows, sel)] = -np.inf
     return PowerMaximum(lam=best_P * D ** 3, nu=best_u * D, residual=best_r, iterations=iters)
+
+
+#: Poses per leg-power tensor of :func:`maximise_power_at`'s numpy path (memory: N·64 doubles per intermediate).
+POSE_CHUNK = 8192
+
+
+def maximise_power_at(model, q: np.ndarray, D: float = 1.0, n_starts: int = 3, tol: float = 1e-10,
+                      max_iter: int = 50, n_rotations: int = N_ROTATIONS, separation: float = 0.5,
+                      restart_ratio: float = 0.75, backend: str = "auto") -> PowerMaximum:
+    """λ_pt at poses q (N, 4), twist convention: :func:`maximise_power` of
+    :func:`rpsp.dynamics.leg_power_tensor`. Compiled (``backend="auto"`` with numba) the tensor, its
+    monomial coefficients, the search product and the refinement run per chunk of
+    :data:`rpsp._fast.LAMBDA_CHUNK` poses that stays in cache (no (N, 4, 4, 4) array); ``backend="numpy"``
+    runs the two numpy references in chunks of :data:`POSE_CHUNK` poses."""
+    from ..dynamics import leg_power_tensor
+
+    if backend not in ("auto", "numpy", "numba"):
+        raise ValueError(f"backend: must be 'auto', 'numpy' or 'numba', got {backend!r}")
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise ValueError(f"q: must have shape (N, 4), got {q.shape}")
+    N = q.shape[0]
+    if N == 0:
+        return PowerMaximum(np.zeros(0), np.zeros((0, 4)), np.zeros(0), 0)
+    if backend != "numpy" and _fast.HAVE_NUMBA:
+        lam, u, res, iters = _fast.lambda_fast(model, q, search_directions(n_rotations),
+                                               _monomial_matrix(n_rotations), _neighbours(n_rotations), n_starts,
+                                               tol, max_iter, separation, restart_ratio)
+        return PowerMaximum(lam=lam * D ** 3, nu=u * D, residual=res, iterations=iters)
+    lam, nu, res, iters = np.empty(N), np.empty((N, 4)), np.empty(N), 0
+    for s in range(0, N, POSE_CHUNK):
+        m = maximise_power(leg_power_tensor(model, q[s:s + POSE_CHUNK], backend=backend), D=D, n_starts=n_starts,
+                           tol=tol, max_iter=max_iter, n_rotations=n_rotations, separation=separation,
+                           restart_ratio=restart_ratio, backend=backend)
+        lam[s:s + POSE_CHUNK], nu[s:s + POSE_CHUNK], res[s:s + POSE_CHUNK] = m.lam, m.nu, m.residual
+        iters = max(iters, m.iterations)
+    return PowerMaximum(lam=lam, nu=nu, residual=res, iterations=iters)
