@@ -7,7 +7,7 @@ Static bounds here are the physical ones (from the core's presets); the configur
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, Strict as StrictType, create_model, field_serializer,
                       model_serializer, model_validator)
@@ -596,6 +596,27 @@ class DesignRow(Response):
                                                 "limit, a chunk that kept killing its worker).")
 
 
+class ResultRows(Response):
+    key: Literal["grid", "results"] = Field(..., description="The result's row list: a sweep's grid or an "
+                                                            "evaluate_batch's results.")
+    total: int = Field(..., description="Rows in all.")
+    page_size: int = Field(..., description="Rows per stored page.")
+
+
+class JobRows(Response):
+    """A window of a finished job's rows, as rows or as columns (one list per field)."""
+
+    key: Literal["grid", "results"] | None = Field(..., description="The row list read (null: the job has none, "
+                                                                    "e.g. an optimize job).")
+    total: int = Field(..., description="Rows in all.")
+    offset: int = Field(..., description="Index of the first row returned.")
+    limit: int = Field(..., description="Most rows asked for.")
+    next_offset: int | None = Field(..., description="The offset of the next window; null after the last row.")
+    rows: list[DesignRow] | None = Field(None, description="format=rows: the rows, in the result's order.")
+    columns: dict[str, list[Any]] | None = Field(None, description="format=columns: each DesignRow field's values "
+                                                                   "over the window, in row order.")
+
+
 class JobResult(Response):
     """The result of a finished job. Every kind: kind, pareto, hypervolume, hv_ref, evaluations, cache_hits,
     wall_s, resolution. A sweep adds grid, n_a, n_alpha, failed; an evaluate_batch adds results, failed; an
@@ -619,6 +640,10 @@ class JobResult(Response):
     results: list[DesignRow] | None = Field(None, description="evaluate_batch: one row per design, in "
                                                               "request order.")
     failed: int | None = Field(None, description="Sweep/evaluate_batch: designs that could not be evaluated.")
+    rows: ResultRows | None = Field(None, description="Sweep/evaluate_batch: where the rows (grid/results) are "
+                                                     "stored: their count and page size; read them in pages with "
+                                                     "GET /jobs/{id}/rows (or here whole, streamed past "
+                                                     "2,000 rows).")
     algorithm: Literal["mogeo", "mopso", "nsga2", "nsga3"] | None = Field(None, description="Optimize: the optimiser.")
     history: list[list[float | None]] | None = Field(
         None, description="Optimize: [evaluations, hypervolume] after each iteration.")

@@ -504,6 +504,48 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_result(args) -> int:
+    """A finished job's result from a running API, its rows read page by page (GET /jobs/{id}/rows): the
+    summary as JSON, or the rows as CSV / JSON lines, written as they arrive (a 40,000-design sweep is never
+    held whole)."""
+    import csv
+
+    from rpsp_explorer.client import ApiClient, ApiError
+
+    _out_file(args.out)
+    api = ApiClient(args.api_url)
+    try:
+        summary = api.job_result(args.job_id)
+        fh = open(args.out, "w", newline="") if args.out else sys.stdout
+        try:
+            if args.format == "summary":
+                fh.write(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+            else:
+                n, writer = 0, None
+                for rows in api.job_rows(args.job_id, page=args.page):
+                    for r in rows:
+                        if args.format == "jsonl":
+                            fh.write(json.dumps(r, allow_nan=False) + "\n")
+                            continue
+                        if writer is None:
+                            writer = csv.DictWriter(fh, fieldnames=list(r), extrasaction="ignore")
+                            writer.writeheader()
+                        writer.writerow({k: "" if v is None else json.dumps(v) if isinstance(v, (list, dict)) else v
+                                         for k, v in r.items()})
+                    n += len(rows)
+                print(f"{n} rows of job {args.job_id}", file=sys.stderr)
+        finally:
+            if args.out:
+                fh.close()
+    except ApiError as exc:
+        raise UsageError("job_id", str(exc)) from None
+    finally:
+        api.close()
+    if args.out:
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
 def cmd_openapi(args) -> int:
     print(openapi_json())
     return 0
@@ -631,6 +673,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the JSON result here (default stdout)")
     _design_args(p)
     p.set_defaults(fn=cmd_sweep)
+
+    p = sub.add_parser("result", help="a finished job's result from a running API, rows read page by page")
+    p.add_argument("job_id", help="the job's id (POST /api/v1/jobs answered it)")
+    p.add_argument("--api-url", type=_api_url, default="http://127.0.0.1:8000")
+    p.add_argument("--format", default="csv", choices=["csv", "jsonl", "summary"],
+                   help="csv / jsonl: the rows (a sweep's grid, a batch's results); summary: the front, "
+                        "hypervolume and counts as JSON")
+    p.add_argument("--page", type=_positive, default=1000, help="rows per request (at most 10000)")
+    p.add_argument("--out", default=None, help="write here (default stdout)")
+    p.set_defaults(fn=cmd_result)
 
     p = sub.add_parser("openapi", help="print the OpenAPI document")
     p.set_defaults(fn=cmd_openapi)

@@ -16,6 +16,7 @@ import uuid
 from datetime import datetime, timezone
 from typing import Any, Protocol
 
+from . import result_pages
 from .errors import JobConflict, JobNotFound, JobNotReady, TooManyJobs, redis_errors
 
 QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELLED = "queued", "running", "succeeded", "failed", "cancelled"
@@ -46,6 +47,8 @@ class JobStore(Protocol):
     def request_cancel(self, job_id: str) -> dict: ...
     def cancel_requested(self, job_id: str) -> bool: ...
     def result(self, job_id: str) -> dict: ...
+    def result_summary(self, job_id: str) -> dict: ...
+    def result_page(self, job_id: str, index: int) -> str: ...
     def set_chunk_result(self, job_id: str, index: int, value: Any) -> int: ...
     def chunk_state(self, job_id: str, index: int) -> tuple[bool, int]: ...
     def chunk_attempt(self, job_id: str, index: int) -> int: ...
@@ -103,7 +106,8 @@ class MemoryJobStore:
 
     def __init__(self) -> None:
         self._jobs: dict[str, dict] = {}
-        self._results: dict[str, str] = {}
+        self._results: dict[str, str] = {}  # the summary (result_pages.split)
+        self._pages: dict[str, list[str]] = {}
         self._chunks: dict[str, dict[int, str]] = {}
         self._leases: dict[str, tuple[str, float]] = {}
         self._flags: dict[str, float] = {}
@@ -181,7 +185,9 @@ class MemoryJobStore:
             if rec["status"] in TERMINAL:
                 return False
             if result is not None:
-                self._results[job_id] = json.dumps(result, allow_nan=False)
+                summary, pages = result_pages.split(result)
+                self._results[job_id] = json.dumps(summary, allow_nan=False)
+                self._pages[job_id] = pages
             rec.update(status=status, message=message or status, finished_at=_now())
             if status == SUCCEEDED:
                 rec["progress"] = 1.0
@@ -210,7 +216,21 @@ class MemoryJobStore:
             rec = self._rec(job_id)
             if rec["status"] != SUCCEEDED:
                 raise JobNotReady(rec["status"], rec["message"])
+            return result_pages.join(json.loads(self._results[job_id]), self._pages.get(job_id, []))
+
+    def result_summary(self, job_id: str) -> dict:
+        """The result without its rows (``rows`` says how many, in pages of how many)."""
+        with self._lock:
+            rec = self._rec(job_id)
+            if rec["status"] != SUCCEEDED:
+                raise JobNotReady(rec["status"], rec["message"])
             return json.loads(self._results[job_id])
+
+    def result_page(self, job_id: str, index: int) -> str:
+        """Page ``index`` of the result's rows, as the JSON text of a list."""
+        with self._lock:
+            pages = self._pages.get(job_id, [])
+            return pages[index] if 0 <= index < len(pages) else "[]"
 
     def set_chunk_result(self, job_id: str, index: int, value: Any) -> int:
         with self._lock:
@@ -282,7 +302,8 @@ class MemoryJobStore:
 
 
 class RedisJobStore:
-    """Keys: ``<p>:job:<id>`` (hash), ``<p>:job:<id>:result`` (JSON), ``<p>:job:<id>:chunks`` (hash
+    """Keys: ``<p>:job:<id>`` (hash), ``<p>:job:<id>:result`` (JSON: the result without its rows), ``<p>:job:<id>:rows`` (list: the rows in pages of
+    JSON text, :mod:`.result_pages`), ``<p>:job:<id>:chunks`` (hash
     index -> JSON), ``<p>:job:<id>:lease`` (owner, with a TTL), ``<p>:client:<c>:active`` (set of ids),
     ``<p>:jobs`` (sorted set of ids by creation time, for :meth:`list`; an id whose hash has expired is
     dropped from it when a listing meets it, and ids older than twice the job TTL on every create)."""
@@ -442,7 +463,10 @@ class RedisJobStore:
 
     def finish(self, job_id: str, status: str, message: str = "", result: dict | None = None) -> bool:
         assert status in TERMINAL
-        payload = None if result is None else json.dumps(result, allow_nan=False)
+        payload, pages = None, []
+        if result is not None:
+            summary, pages = result_pages.split(result)
+            payload = json.dumps(summary, allow_nan=False)
 
         def fn(rec):
             if rec["status"] in TERMINAL:
@@ -456,6 +480,10 @@ class RedisJobStore:
             def extra(pipe):
                 if payload is not None:
                     pipe.set(self._k(job_id, "result"), payload, ex=self.job_ttl_s)
+                    pipe.delete(self._k(job_id, "rows"))
+                    if pages:
+                        pipe.rpush(self._k(job_id, "rows"), *pages)
+                        pipe.expire(self._k(job_id, "rows"), self.job_ttl_s)
                 pipe.expire(self._k(job_id), self.job_ttl_s)
                 pipe.delete(self._k(job_id, "chunks"), self._k(job_id, "attempts"))
                 pipe.srem(f"{self.p}:client:{client}:active", job_id)
@@ -488,6 +516,15 @@ class RedisJobStore:
         return bool(v and int(v))
 
     def result(self, job_id: str) -> dict:
+        summary = self.result_summary(job_id)
+        if not summary.get("rows"):
+            return summary  # no rows, or a result stored whole before results were paged
+        with redis_errors("job store"):
+            pages = self.r.lrange(self._k(job_id, "rows"), 0, -1)
+        return result_pages.join(summary, pages)
+
+    def result_summary(self, job_id: str) -> dict:
+        """The result without its rows (``rows`` says how many, in pages of how many)."""
         rec = self._load(job_id)
         if rec["status"] != SUCCEEDED:
             raise JobNotReady(rec["status"], rec.get("message", ""))
@@ -496,6 +533,12 @@ class RedisJobStore:
         if raw is None:
             raise JobNotReady("expired", "the result has expired")
         return json.loads(raw)
+
+    def result_page(self, job_id: str, index: int) -> str:
+        """Page ``index`` of the result's rows, as the JSON text of a list."""
+        with redis_errors("job store"):
+            raw = self.r.lindex(self._k(job_id, "rows"), int(index))
+        return "[]" if raw is None else raw.decode() if isinstance(raw, bytes) else raw
 
     def set_chunk_result(self, job_id: str, index: int, value: Any) -> int:
         key = self._k(job_id, "chunks")

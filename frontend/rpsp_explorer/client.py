@@ -121,7 +121,19 @@ class ApiClient:
         return self._request("GET", f"/api/v1/jobs/{job_id}", timeout=10.0)
 
     def job_result(self, job_id: str) -> dict:
-        return self._request("GET", f"/api/v1/jobs/{job_id}/result")
+        """A finished job's result without its rows (front, hypervolume, ...; ``rows`` says how many rows a
+        sweep or batch has: read them with :meth:`job_rows`), so a 40,000-design sweep is not fetched whole."""
+        return self._request("GET", f"/api/v1/jobs/{job_id}/result?rows=false")
+
+    def job_rows(self, job_id: str, page: int = 1000, columns: bool = False):
+        """A finished sweep's grid or batch's results, one window of ``page`` rows at a time (a generator of
+        lists of rows, or of ``{field: [values]}`` with ``columns=True``)."""
+        offset: int | None = 0
+        while offset is not None:
+            b = self._request("GET", f"/api/v1/jobs/{job_id}/rows?offset={offset}&limit={int(page)}"
+                                     f"&format={'columns' if columns else 'rows'}")
+            yield b["columns"] if columns else b["rows"]
+            offset = b["next_offset"]
 
     def cancel_job(self, job_id: str) -> dict:
         return self._request("DELETE", f"/api/v1/jobs/{job_id}", timeout=10.0)

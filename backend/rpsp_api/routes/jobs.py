@@ -3,14 +3,18 @@ result."""
 
 from __future__ import annotations
 
-from typing import Annotated
+import json
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request
-from rpsp_services import job_specs
+from fastapi.responses import StreamingResponse
+from pydantic import TypeAdapter
+from rpsp_services import job_specs, result_pages
 
 from ..deps import (ClientDep, ServicesDep, SettingsDep, check_max, check_resolution, default_resolution,
                     default_within, fitting_resolutions)
-from ..schemas import (ErrorMessage, EvaluateBatchJob, JobCreated, JobList, JobRequest, JobResult, JobStatus,
+from ..schemas import (DesignRow, ErrorMessage, EvaluateBatchJob, JobCreated, JobList, JobRequest, JobResult, JobRows,
+                       JobStatus,
                        OptimizeJob, SampleJob, SampledTrajectory, SweepJob)
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -84,11 +88,68 @@ def get_job(job_id: str, services: ServicesDep):
     return services.store.get(job_id)
 
 
-@router.get("/{job_id}/result", response_model=JobResult, name="result",
-            responses={**NOT_FOUND, 409: {"model": ErrorMessage, "description": "Not finished (or not succeeded)."}})
-def get_result(job_id: str, services: ServicesDep):
-    """The Pareto front (and, for a sweep, every design's objectives) of a finished job."""
-    return services.store.result(job_id)
+#: A result with more rows than this is streamed page by page (the API holds one page, not the whole result).
+STREAM_ROWS = 2000
+_ROW_LIST = TypeAdapter(list[DesignRow])
+NOT_READY = {409: {"model": ErrorMessage, "description": "Not finished (or not succeeded)."}}
+
+
+def _pages(services, job_id: str, meta: dict):
+    n = -(-int(meta["total"]) // int(meta["page_size"]))
+    return (services.store.result_page(job_id, i) for i in range(n))
+
+
+@router.get("/{job_id}/result", response_model=JobResult, name="result", responses={**NOT_FOUND, **NOT_READY})
+def get_result(job_id: str, services: ServicesDep,
+               rows: Annotated[bool, Query(description="Include the rows (a sweep's grid, an evaluate_batch's "
+                                                       "results); false: the summary only, with `rows` saying "
+                                                       "how many (read them with GET /jobs/{id}/rows).")] = True):
+    """The Pareto front (and, for a sweep, every design's objectives) of a finished job. Past 2,000 rows the
+    response is streamed page by page, so a 40,000-design sweep never sits whole in the API's memory."""
+    summary = services.store.result_summary(job_id)
+    meta = summary.get("rows")
+    if not meta or not rows:
+        return summary
+    if int(meta["total"]) <= STREAM_ROWS:
+        return result_pages.join(summary, _pages(services, job_id, meta))
+    head = JobResult.model_validate(summary).model_dump(mode="json")
+
+    def validated():  # each page through DesignRow, as the response model treats the rows of a small result
+        for text in _pages(services, job_id, meta):
+            yield _ROW_LIST.dump_json(_ROW_LIST.validate_json(text))
+
+    return StreamingResponse(result_pages.stream_json(head, meta["key"], validated()),
+                             media_type="application/json")
+
+
+@router.get("/{job_id}/rows", response_model=JobRows, name="rows", responses={**NOT_FOUND, **NOT_READY})
+def get_rows(job_id: str, services: ServicesDep,
+             offset: Annotated[int, Query(ge=0, description="Index of the first row.")] = 0,
+             limit: Annotated[int, Query(ge=1, le=result_pages.MAX_PAGE_LIMIT, description="Most rows.")] = 1000,
+             format: Annotated[Literal["rows", "columns"], Query(description="rows: a list of DesignRow; "
+                                                                             "columns: one list per field "
+                                                                             "(compact).")] = "rows"):
+    """A window of a finished sweep's grid or evaluate_batch's results, in the result's order; follow
+    ``next_offset`` to read them all, one page in memory at a time."""
+    summary = services.store.result_summary(job_id)
+    meta = summary.get("rows")
+    if meta:
+        key, total = meta["key"], int(meta["total"])
+        window = result_pages.rows_window(meta, offset, limit,
+                                          lambda i: json.loads(services.store.result_page(job_id, i)))
+    else:  # no rows (optimize), or a result stored whole before results were paged
+        key = next((k for k in result_pages.ROW_KEYS if isinstance(summary.get(k), list)), None)
+        all_rows = summary.get(key, []) if key else []
+        total, window = len(all_rows), all_rows[offset:offset + limit]
+    window = _ROW_LIST.dump_python(_ROW_LIST.validate_python(window), mode="json")
+    end = offset + len(window)
+    out = {"key": key, "total": total, "offset": offset, "limit": limit,
+           "next_offset": end if end < total else None}
+    if format == "columns":
+        out["columns"] = {name: [r[name] for r in window] for name in DesignRow.model_fields} if window else {}
+    else:
+        out["rows"] = window
+    return out
 
 
 @router.delete("/{job_id}", response_model=JobStatus, name="cancel",
