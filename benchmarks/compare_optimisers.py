@@ -9,6 +9,10 @@ thinner than the grid; seen with the KCI filter on) is an empty result of ``eval
 infeasibility 1e-12 (the runs of 2026-12-14 predate that fix and caught its ZeroDivisionError as
 infeasibility 1e-9); such designs are listed in the JSON.
 ``--problem zdt1|zdt2`` runs the same comparison on ZDT (30 variables) against the analytic front.
+``--problem spec5`` is design to a specification (issue 14): 5 variables (a, alpha, s_min, s_max, b_max), 3
+objectives (1/V_T, force_peak, stroke_range), the spec :data:`SPEC5` (an envelope, a heave sine, force_max),
+at ``--resolution`` (default coarse), scored against a scrambled-Sobol reference set of ``--sample-n``
+designs (its feasible non-dominated set is the "sweep" front of the tables); NSGA-III runs too.
 
 For every budget and algorithm it prints, as mean ± std over the seeds: the hypervolume as a fraction of
 the reference front's, IGD (objectives normalised by the sweep front's ideal and nadir), wall time and
@@ -23,6 +27,8 @@ are the analytic front.
 
     .venv/bin/python benchmarks/compare_optimisers.py --problem zdt1 --budgets 500 2000 10000 --seeds 5
     .venv/bin/python benchmarks/compare_optimisers.py --kci preset --budgets 500 2000 --json out.json
+    .venv/bin/python benchmarks/compare_optimisers.py --problem spec5 --budgets 2000 10000 --seeds 3 \
+        --sample-n 8192 --json spec5.json
 """
 
 from __future__ import annotations
@@ -39,10 +45,69 @@ import numpy as np
 from rpsp.optimize import coverage, hypervolume, igd, nondominated, run_optimizer
 
 ALGOS = ("mogeo", "mopso", "nsga2")
+ALGOS_SPEC = ALGOS + ("nsga3",)
+#: the spec5 problem: a box of poses around the paper's h range, a heave sine, an actuator force limit
+SPEC5 = {"envelope": {"centre": [1.95, 0.0, 0.0, 0.7854], "half_widths": [0.05, 0.03, 0.03, 0.05], "n": 3},
+         "duty_cycles": [{"name": "heave", "trajectory": {"kind": "sine", "axis": "h", "amplitude": 0.05,
+                                                           "frequency": 0.5, "centre": [1.95, 0, 0, 0.7854],
+                                                           "duration": 2.0}, "n_samples": 101}],
+         "limits": {"force_max": 2000.0}}
+VARIABLES5 = {"a": (0.6, 1.2), "alpha": (0.2, 1.2), "s_min": (1.6, 1.9), "s_max": (2.1, 2.5), "b_max": (0.8, 1.4)}
+OBJECTIVES3 = ("inv_volume", "force_peak", "stroke_range")
+
+
+class _Memo:
+    """A problem's evaluate memoised on the exact x (optimisers re-evaluate identical points); ``cache``
+    holds one entry per unique point, cleared between runs."""
+
+    def __init__(self, problem):
+        self.p = problem
+        self.cache: dict = {}
+        for k in ("n_var", "n_obj", "n_constr", "xl", "xu", "var_names"):
+            setattr(self, k, getattr(problem, k))
+        self.hv_ref = None
+
+    def evaluate(self, X):
+        X = np.asarray(X, dtype=float)
+        todo = [i for i, x in enumerate(X) if x.tobytes() not in self.cache]
+        if todo:
+            F, G = self.p.evaluate(X[todo])
+            for i, f, g in zip(todo, F, G):
+                self.cache[X[i].tobytes()] = (f, g)
+        F = np.array([self.cache[x.tobytes()][0] for x in X])
+        G = np.array([self.cache[x.tobytes()][1] for x in X]).reshape(len(X), self.n_constr)
+        return F, G
+
+
+def make_spec5(args):
+    from rpsp.optimize import SpecProblem
+    from rpsp.optimize.sampling import sample_points
+
+    res = json.loads(args.resolution) if args.resolution.startswith("{") else args.resolution
+    problem = _Memo(SpecProblem(variables=VARIABLES5, objectives=list(OBJECTIVES3), spec=SPEC5, resolution=res))
+    t0 = time.perf_counter()
+    X = sample_points(problem.xl, problem.xu, args.sample_n, "sobol", seed=12345)
+    F, G = problem.evaluate(X)
+    feas = np.maximum(G, 0).sum(axis=1) <= 0
+    if not feas.any():
+        raise SystemExit("spec5: no feasible design in the reference sample")
+    front = np.unique(F[feas][nondominated(F[feas])], axis=0)
+    info = {"sweep_s": time.perf_counter() - t0, "sweep_designs": int(len(X)), "sweep_feasible": int(feas.sum()),
+            "variables": {k: list(v) for k, v in VARIABLES5.items()}, "objectives": list(OBJECTIVES3),
+            "spec": SPEC5, "resolution": res}
+    problem.cache.clear()
+    print(f"Sobol reference set: {len(front)} non-dominated of {info['sweep_feasible']} feasible in "
+          f"{len(X)} designs ({info['sweep_s']:.1f} s)", file=sys.stderr)
+    ideal, nadir = front.min(axis=0), front.max(axis=0)
+    ref = nadir + 0.1 * (nadir - ideal)
+    problem.hv_ref = ref
+    return problem, front, ref, info
 
 
 def make_problem(args):
     """-> (problem, reference front, reference point, info dict)."""
+    if args.problem == "spec5":
+        return make_spec5(args)
     if args.problem in ("zdt1", "zdt2"):
         from rpsp.optimize.problems import ZDT1, ZDT2
 
@@ -122,8 +187,9 @@ def report(runs, front, ref, design: bool, title: str):
     unique_evaluations); adds the metrics to each run; returns (union front, HV_sweep, HV_union)."""
     front = np.asarray(front, dtype=float)
     hv_sweep = hypervolume(front, ref)
+    M = len(ref)
     if design:  # the best known front: sweep front + every final front
-        allF = np.vstack([front] + [np.asarray(r["F"]).reshape(-1, 2) for r in runs if len(r["F"])])
+        allF = np.vstack([front] + [np.asarray(r["F"]).reshape(-1, M) for r in runs if len(r["F"])])
         union = np.unique(allF[nondominated(allF)], axis=0)
     else:
         union = front
@@ -134,13 +200,13 @@ def report(runs, front, ref, design: bool, title: str):
     rows = []
     for budget in sorted({r["budget"] for r in runs}):
         fronts = {}
-        for algo in ALGOS:
+        for algo in ALGOS_SPEC:
             rs = sorted((r for r in runs if r["budget"] == budget and r["algorithm"] == algo),
                         key=lambda r: r["seed"])
             if not rs:
                 continue
             for r in rs:
-                F = np.asarray(r["F"], dtype=float).reshape(-1, 2 if design else len(ref))
+                F = np.asarray(r["F"], dtype=float).reshape(-1, M)
                 r["hv_fraction"] = hypervolume(F, ref) / hv_sweep if len(F) else 0.0
                 r["hv_fraction_union"] = hypervolume(F, ref) / hv_union if len(F) else 0.0
                 r["igd"] = igd(norm(F), norm(front)) if len(F) else math.inf
@@ -152,7 +218,7 @@ def report(runs, front, ref, design: bool, title: str):
             rows.append((budget, f"{algo} ({len(rs)})", _ms(col("hv_fraction")), _ms(col("hv_fraction_union")),
                          _ms(col("igd")), _ms(col("igd_union")), _ms(col("wall_s"), "{:.1f}"),
                          _ms(col("cpu_s"), "{:.1f}"), f"{np.mean(eps):,.1f}", f"{np.mean(uniq):,.0f}"))
-        names = {"mogeo": "MOGEO", "mopso": "MOPSO", "nsga2": "NSGA-II"}
+        names = {"mogeo": "MOGEO", "mopso": "MOPSO", "nsga2": "NSGA-II", "nsga3": "NSGA-III"}
         for a, b in (("mopso", "mogeo"), ("mogeo", "mopso"), ("nsga2", "mogeo"), ("mogeo", "nsga2"),
                      ("nsga2", "mopso"), ("mopso", "nsga2")):
             if a in fronts and b in fronts:  # paired by seed
@@ -176,7 +242,7 @@ def report(runs, front, ref, design: bool, title: str):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--problem", choices=("design", "zdt1", "zdt2"), default="design")
+    ap.add_argument("--problem", choices=("design", "zdt1", "zdt2", "spec5"), default="design")
     ap.add_argument("--kci", choices=("off", "preset"), default="off",
                     help="design problem: KCI filter off (kci_min = 0) or the preset's kci_min (0.05)")
     ap.add_argument("--budgets", type=int, nargs="+", default=[500, 2_000, 10_000])
@@ -186,6 +252,8 @@ def main(argv=None):
     ap.add_argument("--processes", type=int, default=1, help="unused (evaluation is in-process and memoised)")
     ap.add_argument("--sweep-n", type=int, default=60, help="sweep grid points per design variable")
     ap.add_argument("--sweep-json", help="reuse (or save) the sweep front in this file")
+    ap.add_argument("--sample-n", type=int, default=4096, help="spec5: Sobol reference designs")
+    ap.add_argument("--resolution", default="coarse", help="spec5: workspace grid (a name or JSON {n_h, n_phi})")
     ap.add_argument("--json", help="write the raw results (with every final front) to this file")
     ap.add_argument("--combine", nargs="+", metavar="JSON",
                     help="no runs: print the tables of these --json files together (one union front)")
@@ -195,7 +263,7 @@ def main(argv=None):
         data = [json.load(open(f)) for f in args.combine]
         runs = [r for d in data for r in d["results"]]
         d0 = data[0]
-        report(runs, d0["sweep_front"], np.asarray(d0["ref"]), d0["args"]["problem"] == "design",
+        report(runs, d0["sweep_front"], np.asarray(d0["ref"]), d0["args"]["problem"] in ("design", "spec5"),
                f"combined {args.combine}: problem={d0['args']['problem']} kci={d0['args'].get('kci')}")
         return
 
@@ -205,7 +273,7 @@ def main(argv=None):
     runs = []
     for budget in args.budgets:
         for seed in seeds:  # seed-major, so a stopped run holds whole seeds for every algorithm
-            for algo in ALGOS:
+            for algo in (ALGOS_SPEC if args.problem == "spec5" else ALGOS):
                 n0 = len(cache) if cache is not None else 0
                 c0 = time.process_time()
                 res = run_optimizer(algo, problem, args.population, max_evaluations=budget, seed=seed)
@@ -224,7 +292,7 @@ def main(argv=None):
                       file=sys.stderr, flush=True)
                 if args.json:  # keep what is done if the run is stopped
                     _dump(args, info, ref, front, runs)
-    union, hv_sweep, hv_union = report(runs, front, ref, args.problem == "design",
+    union, hv_sweep, hv_union = report(runs, front, ref, args.problem in ("design", "spec5"),
                                        f"problem={args.problem} kci={args.kci} population={args.population} "
                                        f"seeds={seeds}")
     if args.json:
