@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import sys
 from contextlib import asynccontextmanager
@@ -109,6 +110,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             print(f"rpsp API: warming up ({settings.processes} + {settings.processes} pool processes) ...",
                   file=sys.stderr, flush=True)
             print(f"rpsp API: {await run_in_threadpool(services.warm_up)}", file=sys.stderr, flush=True)
+            # Out of the collector's sight, the ~190,000 objects of the loaded libraries (numpy, scipy, numba,
+            # pydantic, the compiled kernels): a full collection walked them all, 40 ms on a quiet core, and
+            # the requests' short-lived containers set one off every few hundred requests (the 1-client p99
+            # of 58-77 ms of /kinematics/inverse). Frozen, a full collection walks only what came later.
+            gc.collect()
+            gc.freeze()
         services.start_watchdog()  # Redis mode: re-sends the missing tasks of jobs that stopped moving
         yield
         services.close()

@@ -19,18 +19,25 @@ from .jsonable import finite
 from .specs import build_model, field_of
 
 
-def inverse_kinematics(design: dict, poses: list[list[float]]) -> dict:
+def inverse_kinematics_arrays(design: dict, poses) -> dict:
+    """Inverse kinematics with the constraints at each pose, as numpy arrays (the API's fields in its order;
+    :func:`rpsp_services.jsonable.dumps` encodes them without Python lists)."""
     model = build_model(design)
     q = np.asarray(poses, dtype=float).reshape(-1, 4)
     kin = ik(model, q)
     con = evaluate_constraints(model, q, kin=kin, with_kci=True)
     return {
-        "strokes": finite(kin.strokes),
-        "slider_offsets": finite(kin.slider_offsets),
-        "kci": finite(con.kci),
-        "feasible": np.asarray(con.feasible, dtype=bool).tolist(),
+        "strokes": kin.strokes,
+        "slider_offsets": kin.slider_offsets,
+        "kci": con.kci,
+        "feasible": np.asarray(con.feasible, dtype=bool),
         "violations": [list(compress(con.names_all, row)) for row in np.asarray(con.violated).tolist()],
     }
+
+
+def inverse_kinematics(design: dict, poses: list[list[float]]) -> dict:
+    """:func:`inverse_kinematics_arrays` JSON-ready (lists, NaN and ±inf as ``None``)."""
+    return finite(inverse_kinematics_arrays(design, poses))
 
 
 def trajectory_of(traj: dict) -> tr.Trajectory:
@@ -43,15 +50,22 @@ def trajectory_of(traj: dict) -> tr.Trajectory:
         raise InvalidInput(("body", "trajectory", field_of(exc) or "t"), str(exc)) from exc
 
 
-def inverse_dynamics(design: dict, traj: dict, n_samples: int) -> dict:
+def inverse_dynamics_arrays(design: dict, traj: dict, n_samples: int) -> dict:
+    """Inverse dynamics along a trajectory: the core's arrays and numbers by the API's field names (encode
+    with :func:`rpsp_services.jsonable.dumps`)."""
     model = build_model(design)
     r = dynamics.inverse_dynamics(model, trajectory_of(traj), n_samples=int(n_samples))
     keys = ("t", "q", "stroke_rates", "forces", "powers", "power_total", "power_max", "power_min",
             "singular_times", "singular_intervals", "strokes", "kci", "near_singular", "force_max_abs",
             "force_max_abs_reason")
-    out = {k: finite(getattr(r, k)) for k in keys if hasattr(r, k)}
-    out["violations"] = finite({str(k): [list(iv) for iv in v] for k, v in (r.violations or {}).items()})
+    out = {k: getattr(r, k) for k in keys if hasattr(r, k)}
+    out["violations"] = {str(k): [list(iv) for iv in v] for k, v in (r.violations or {}).items()}
     return out
+
+
+def inverse_dynamics(design: dict, traj: dict, n_samples: int) -> dict:
+    """:func:`inverse_dynamics_arrays` JSON-ready (lists, NaN and ±inf as ``None``)."""
+    return finite(inverse_dynamics_arrays(design, traj, n_samples))
 
 
 def forward_dynamics(design: dict, traj: dict, t_end: float, n_samples: int, max_wall_s: float = 10.0) -> dict:

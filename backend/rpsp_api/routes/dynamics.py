@@ -7,10 +7,11 @@ from fastapi import APIRouter
 from rpsp_services import mechanics
 
 from ..deps import SettingsDep, check_max, default_within
+from ..fastpath import ArrayRoute, fast_path, json_response
 from ..schemas import (ForwardDynamicsRequest, ForwardDynamicsResponse, InverseDynamicsRequest,
                        InverseDynamicsResponse, SampledTrajectory)
 
-router = APIRouter(prefix="/dynamics", tags=["dynamics"])
+router = APIRouter(prefix="/dynamics", tags=["dynamics"], route_class=ArrayRoute)
 
 
 def _check(req, settings) -> None:
@@ -23,11 +24,13 @@ def _check(req, settings) -> None:
 
 
 @router.post("/inverse", response_model=InverseDynamicsResponse)
+@fast_path()  # in the thread pool: 2,001 samples take tens of milliseconds
 def inverse(req: InverseDynamicsRequest, settings: SettingsDep):
     """Actuator forces (N), stroke rates, powers (W), singular instants and constraint violations along a
     trajectory."""
     _check(req, settings)
-    return mechanics.inverse_dynamics(req.design.model_dump(), req.trajectory.model_dump(), req.n_samples)
+    return json_response(InverseDynamicsResponse, mechanics.inverse_dynamics_arrays(
+        req.design.model_dump(), req.trajectory.model_dump(), req.n_samples))
 
 
 @router.post("/forward", response_model=ForwardDynamicsResponse)
