@@ -2,7 +2,9 @@
 
 Usage: python benchmarks/bench_objectives.py [--presets coarse,standard,fine] [--sweep 30] [--no-sweep] [--repeat 3]
        [--baseline REF [--after REF2] [--rounds 3]]
-Run single-threaded (OMP_NUM_THREADS=1, taskset -c 0); per-design times are wall seconds, best of --repeat runs.
+Run single-threaded (OMP_NUM_THREADS=1, taskset -c 0); per-design times are seconds of the process's CPU
+time (time.process_time: on a shared core the wall time also counts the other processes' slices), best of
+--repeat runs.
 With ``--baseline REF`` the same measurements run alternately against the core of commit REF (a git worktree,
 benchmarks/_baseline.py) and this tree's (or commit REF2's), ``--rounds`` times each; the table gives both and the ratio.
 Targets (issue 16): standard ≤ 0.1 s/design, coarse ≤ 10 ms, λ_pt ≥ 500,000 poses/s.
@@ -29,8 +31,8 @@ LAMBDA_DESIGNS = {"mogeo_1": (0.83, 0.46), "non_optimal": (0.5, math.pi / 4)}
 
 
 def measure(presets: list[str], repeat: int) -> dict:
-    """Wall seconds per design and preset (best of ``repeat``) and λ_pt throughputs (poses/s); only APIs that
-    older cores have too (so that --baseline can run this against them)."""
+    """CPU seconds per design and preset (best of ``repeat``) and λ_pt throughputs (poses/s, CPU time); only
+    APIs that older cores have too (so that --baseline can run this against them)."""
     import rpsp
     from rpsp.objectives import evaluate as ev
     rows = []
@@ -41,12 +43,12 @@ def measure(presets: list[str], repeat: int) -> dict:
                 evaluate_design(m, "coarse")  # warm-up
                 t_ws = dt = math.inf
                 for _ in range(repeat):
-                    t = time.perf_counter()
+                    t = time.process_time()
                     feasible_set(m, preset)
-                    t_ws = min(t_ws, time.perf_counter() - t)
-                    t = time.perf_counter()
+                    t_ws = min(t_ws, time.process_time() - t)
+                    t = time.process_time()
                     e = evaluate_design(m, preset)
-                    dt = min(dt, time.perf_counter() - t)
+                    dt = min(dt, time.process_time() - t)
                 rows.append({"design": name, "preset": preset, "kci": lab, "cells": int(e.n_feasible),
                              "evaluated": int(e.n_evaluated), "wall": dt, "feasible_set": t_ws,
                              "volume": float(e.volume), "gamma_pt": e.gamma_pt})
@@ -56,15 +58,15 @@ def measure(presets: list[str], repeat: int) -> dict:
         q = feasible_set(m, "standard").feasible_poses()
         t_S = t_M = t_P = math.inf
         for _ in range(repeat):
-            t = time.perf_counter()
+            t = time.process_time()
             S = leg_power_tensor(m, q)
-            t_S = min(t_S, time.perf_counter() - t)
-            t = time.perf_counter()
+            t_S = min(t_S, time.process_time() - t)
+            t = time.process_time()
             r = maximise_power(S)
-            t_M = min(t_M, time.perf_counter() - t)
-            t = time.perf_counter()
+            t_M = min(t_M, time.process_time() - t)
+            t = time.process_time()
             pm = ev.power_maximum(m, q)
-            t_P = min(t_P, time.perf_counter() - t)
+            t_P = min(t_P, time.process_time() - t)
         lam[name] = {"poses": len(q), "tensor": len(q) / t_S, "maximiser": len(q) / t_M,
                      "lambda_pt": len(q) / t_P, "max_residual": float(pm.residual.max()),
                      "lam_rel_diff": float(np.max(np.abs(pm.lam - r.lam)) / np.max(np.abs(r.lam)))}
@@ -72,7 +74,7 @@ def measure(presets: list[str], repeat: int) -> dict:
 
 
 def print_table(res: dict) -> None:
-    print("\n| design | preset | KCI | cells | evaluated poses | wall s | feasible set s | boundary supersampling + λ_pt s |")
+    print("\n| design | preset | KCI | cells | evaluated poses | CPU s | feasible set s | boundary supersampling + λ_pt s |")
     print("|---|---|---|---|---|---|---|---|")
     for r in res["rows"]:
         print(f"| {r['design']} | {r['preset']} | {r['kci']} | {r['cells']} | {r['evaluated']} | {r['wall']:.3f} | "
@@ -100,7 +102,7 @@ def best_of_rounds(runs: list[dict]) -> dict:
 
 def print_comparison(sha: str, label: str, before: dict, after: dict) -> None:
     print(f"\nbefore = commit {sha[:10]}, after = {label}; speed-up = before/after")
-    print("\n| design | preset | KCI | cells before / after | wall s before | wall s after | speed-up | "
+    print("\n| design | preset | KCI | cells before / after | CPU s before | CPU s after | speed-up | "
           "Γ_pt before | Γ_pt after |")
     print("|---|---|---|---|---|---|---|---|---|")
     for b, a in zip(before["rows"], after["rows"]):

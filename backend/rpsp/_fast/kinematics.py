@@ -77,10 +77,9 @@ def _cons1(h, X, Y, Z, p, V, joint, n, want_angles, want_excess=False):
 
 
 @inline
-def _kci1(h, X0, Y0, p, J):
-    """KCI = σ_min/σ_max of J_s_twist = ∂s/∂ν (= that of J_PM = J_s_twist⁻¹) at one pose (R's first two
-    columns X0, Y0), from first-order jets of the strokes along the four unit twists; 0 where not finite.
-    J (4, 4) is scratch."""
+def _stroke_jacobian(h, X0, Y0, p, J):
+    """J (4, 4) = J_s_twist = ∂s/∂ν at one pose (R's first two columns X0, Y0), from first-order jets of the
+    strokes along the four unit twists; returns whether every entry is finite."""
     for k in range(4):
         wx = 1.0 if k == 1 else 0.0
         wy = 1.0 if k == 2 else 0.0
@@ -93,8 +92,71 @@ def _kci1(h, X0, Y0, p, J):
     for i in range(4):
         for j in range(4):
             if not np.isfinite(J[i, j]):
-                return 0.0
+                return False
+    return True
+
+
+@inline
+def _kci1(h, X0, Y0, p, J):
+    """KCI = σ_min/σ_max of J_s_twist = ∂s/∂ν (= that of J_PM = J_s_twist⁻¹) at one pose (R's first two
+    columns X0, Y0); 0 where not finite. J (4, 4) is scratch."""
+    if not _stroke_jacobian(h, X0, Y0, p, J):
+        return 0.0
     return singular_ratio(J)
+
+
+@inline
+def _kci_lower_bound(J, G, Li):
+    """A lower bound of σ_min/σ_max of J: (‖G‖_F·‖G⁻¹‖_F)^(−½) for G = JᵀJ (λ_max ≤ ‖G‖_F and 1/λ_min ≤
+    ‖G⁻¹‖_F, each within a factor 2 for 4×4, so the bound is within a factor 2 of the KCI), G⁻¹ = L⁻ᵀL⁻¹
+    through the Cholesky factor L of G; 0 where G is not numerically positive definite. G and Li (4, 4)
+    are scratch."""
+    fro = 0.0
+    for i in range(4):
+        for j in range(i + 1):
+            g = J[0, i] * J[0, j] + J[1, i] * J[1, j] + J[2, i] * J[2, j] + J[3, i] * J[3, j]
+            G[i, j] = g
+            fro += g * g if i == j else 2.0 * g * g
+    for j in range(4):  # Cholesky G = L Lᵀ in G's lower triangle
+        d = G[j, j]
+        for k in range(j):
+            d -= G[j, k] * G[j, k]
+        if not d > 1e-13 * np.sqrt(fro):
+            return 0.0
+        d = np.sqrt(d)
+        G[j, j] = d
+        for i in range(j + 1, 4):
+            sm = G[i, j]
+            for k in range(j):
+                sm -= G[i, k] * G[j, k]
+            G[i, j] = sm / d
+    for j in range(4):  # Li = L⁻¹ (lower triangular)
+        Li[j, j] = 1.0 / G[j, j]
+        for i in range(j + 1, 4):
+            sm = 0.0
+            for k in range(j, i):
+                sm += G[i, k] * Li[k, j]
+            Li[i, j] = -sm / G[i, i]
+    fi = 0.0  # ‖G⁻¹‖_F² with G⁻¹ = Liᵀ Li
+    for a in range(4):
+        for b in range(a + 1):
+            sm = 0.0
+            for i in range(a, 4):
+                sm += Li[i, a] * Li[i, b]
+            fi += sm * sm if a == b else 2.0 * sm * sm
+    return (fro * fi) ** -0.25
+
+
+@inline
+def kci_at_least(h, X0, Y0, p, J, G, Li):
+    """Whether KCI ≥ kci_min at one pose, the same decision as ``not (_kci1(...) < kci_min)``: a pose whose
+    lower bound (:func:`_kci_lower_bound`) clears kci_min by a relative 1e-9 (far above its rounding) is
+    decided without the Jacobi iteration; the others run it."""
+    if not _stroke_jacobian(h, X0, Y0, p, J):
+        return not (0.0 < p.kci_min)
+    if _kci_lower_bound(J, G, Li) >= p.kci_min * (1.0 + 1e-9):
+        return True
+    return not (singular_ratio(J) < p.kci_min)
 
 
 @kernel

@@ -8,7 +8,7 @@ import numpy as np
 from ._numba import kernel
 from ._pack import pack
 from ._rotation import frame_values
-from .kinematics import _cons1, _kci1, _scratch
+from .kinematics import _cons1, _kci1, _scratch, kci_at_least
 
 
 @kernel
@@ -47,6 +47,8 @@ def _subcells_kernel(qc, step, p, feas):
     generated here: no (N, 16, 4) pose array (a fresh array of that size costs more in page faults here than
     the constraints)."""
     V, joint, J = _scratch()
+    G = np.zeros((4, 4))
+    Li = np.zeros((4, 4))
     # sin(φ ± δ) = sin φ cos δ ± cos φ sin δ, cos(φ ± δ) = cos φ cos δ ∓ sin φ sin δ with δ = ¼ step: three
     # sine/cosine pairs per cell instead of 48
     cdx, sdx = np.cos(0.25 * step[1]), np.sin(0.25 * step[1])
@@ -65,8 +67,8 @@ def _subcells_kernel(qc, step, p, feas):
                                    sy0 * cdy + gy * cy0 * sdy, cy0 * cdy - gy * sy0 * sdy,
                                    sz0 * cdz + gz * cz0 * sdz, cz0 * cdz - gz * sz0 * sdz)
             ok, _, _ = _cons1(h, X, Y, Z, p, V, joint, 0, False)
-            if ok and p.kci_min > 0:
-                ok = not (_kci1(h, X, Y, p, J) < p.kci_min)
+            if ok and p.kci_min > 0:  # a boolean only: most poses are decided by the KCI's lower bound
+                ok = kci_at_least(h, X, Y, p, J, G, Li)
             feas[n, o] = ok
 
 
