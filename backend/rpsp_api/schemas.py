@@ -170,6 +170,21 @@ class Evaluation(Response):
                                                          "maximiser (W), a convergence check.")
     n_evaluated: int = Field(..., description="Poses evaluated (lattice cells and sub-points).")
     notes: list[str] = Field(..., description="Remarks of the core on this evaluation (e.g. a grown box).")
+    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
+                                                         "absolute (m·rad³); null when empty.")
+    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
+                                                           "absolute (W); null when empty.")
+    volume_rel_error: float | None = Field(None, description="volume_error / V_T (1, one standard deviation).")
+    gamma_pt_rel_error: float | None = Field(None, description="gamma_pt_error / Γ_pt (1, one standard "
+                                                               "deviation).")
+    tolerance: float | None = Field(None, description="A named resolution's promise (1): 2σ relative errors of "
+                                                      "V_T and Γ_pt at most this (coarse 0.03, standard 0.01, "
+                                                      "fine 0.003); null for an explicit grid.")
+    tolerance_met: bool | None = Field(None, description="Whether the tolerance was met (the grid refined up to "
+                                                         "its cost cap where needed; `resolution` is the grid "
+                                                         "used); null for an explicit grid or an empty result.")
+    requested_resolution: str | GridShape | None = Field(None, description="The resolution asked for: a preset "
+                                                                          "name or the explicit grid.")
     key: str = Field(..., description="Cache key of this evaluation (design, resolution, model version).")
     cached: bool = Field(..., description="True when served from the cache.")
     compute_wall_s: float | None = Field(None, description="Time the core took to compute it (s), when it "
@@ -536,6 +551,12 @@ class ParetoPoint(Response):
     inv_volume: float = Field(..., description="1/V_T (1/(m·rad³)); an N-variable job's at final_resolution "
                                                "(the search's when the workspace is empty there).")
     gamma_pt: float = Field(..., description="Γ_pt (W); as inv_volume.")
+    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
+                                                         "absolute (m·rad³); null when empty.")
+    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
+                                                           "absolute (W); null when empty.")
+    tolerance_met: bool | None = Field(None, description="Whether the resolution's tolerance was met (see "
+                                                         "Evaluation); null for an explicit grid.")
     variables: dict[str, float] | None = Field(None, description="N-variable job: the design's variable values.")
     objectives: dict[str, float | None] | None = Field(
         None, description="N-variable job: the objectives at final_resolution (own unit and sense; null when "
@@ -570,6 +591,18 @@ class SpecRow(Response):
     empty: bool | None = Field(None, description="True when the workspace is empty.")
     empty_reason: str | None = Field(None, description="Why the workspace is empty.")
     infeasibility: float | None = Field(None, description="0 when non-empty; > 0 for an empty workspace.")
+    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
+                                                         "absolute (m·rad³); null when empty.")
+    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
+                                                           "absolute (W); null when empty.")
+    volume_rel_error: float | None = Field(None, description="volume_error / V_T (1, one standard deviation).")
+    gamma_pt_rel_error: float | None = Field(None, description="gamma_pt_error / Γ_pt (1, one standard "
+                                                               "deviation).")
+    tolerance: float | None = Field(None, description="The named resolution's promise (1): 2σ relative errors "
+                                                      "of V_T and Γ_pt at most this; null for an explicit grid.")
+    tolerance_met: bool | None = Field(None, description="Whether the tolerance was met (refined up to the "
+                                                         "cost cap where needed); null for an explicit grid or "
+                                                         "an empty result.")
     cached: bool | None = Field(None, description="True when the evaluation came from the cache.")
     failed: bool = Field(False, description="True when this design could not be evaluated (see error).")
     error: str | None = Field(None, description="Why the evaluation failed.")
@@ -589,6 +622,18 @@ class DesignRow(Response):
                                                  "failed.")
     empty_reason: str | None = Field(None, description="Why the workspace is empty.")
     infeasibility: float | None = Field(None, description="0 when non-empty; > 0 for an empty workspace.")
+    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
+                                                         "absolute (m·rad³); null when empty.")
+    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
+                                                           "absolute (W); null when empty.")
+    volume_rel_error: float | None = Field(None, description="volume_error / V_T (1, one standard deviation).")
+    gamma_pt_rel_error: float | None = Field(None, description="gamma_pt_error / Γ_pt (1, one standard "
+                                                               "deviation).")
+    tolerance: float | None = Field(None, description="The named resolution's promise (1): 2σ relative errors "
+                                                      "of V_T and Γ_pt at most this; null for an explicit grid.")
+    tolerance_met: bool | None = Field(None, description="Whether the tolerance was met (refined up to the "
+                                                         "cost cap where needed); null for an explicit grid or "
+                                                         "an empty result.")
     cached: bool = Field(..., description="True when the evaluation came from the cache.")
     failed: bool = Field(False, description="True when this design could not be evaluated (see error); the "
                                             "job goes on without it.")

@@ -33,10 +33,11 @@ def evaluation_dict(ev: DesignEvaluation | dict) -> dict:
 def compute_evaluations(designs: list[dict], resolution: Any) -> list[dict]:
     """Evaluate design specs with the core, no cache (top-level, so a process pool can run it)."""
     res = resolve(resolution)
+    arg = resolution if isinstance(resolution, str) else res  # a preset name refines to its tolerance
     out = []
     for d in designs:
         model = build_model(d)
-        out.append(evaluation_dict(evaluate_design(model, res)))
+        out.append(evaluation_dict(evaluate_design(model, arg)))
     return out
 
 

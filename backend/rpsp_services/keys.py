@@ -14,15 +14,21 @@ from .errors import InvalidInput
 from .specs import build_model, resolution_json, resolve
 
 
-def cache_key(model: Model, resolution: Resolution) -> str:
+def cache_key(model: Model, resolution: Resolution | str) -> str:
+    """A preset name keys apart from its grid given explicitly (the name refines to its tolerance)."""
     return design_cache_key(model, resolution, 1.0, "twist")
+
+
+def _res(resolution: Any) -> Resolution | str:
+    r = resolve(resolution)
+    return resolution if isinstance(resolution, str) else r
 
 
 @functools.lru_cache(maxsize=4096)
 def _memo_key(design_json: str, res_json: str) -> str:
     """Cache key of a canonical (design, resolution) JSON pair: a pure function, memoised so a cache hit
     skips rebuilding and validating the model (~1 ms) on every request."""
-    return cache_key(build_model(json.loads(design_json)), resolve(json.loads(res_json)))
+    return cache_key(build_model(json.loads(design_json)), _res(json.loads(res_json)))
 
 
 def design_key(design: dict, resolution: Any, loc: tuple) -> str:
@@ -34,7 +40,7 @@ def design_key(design: dict, resolution: Any, loc: tuple) -> str:
     except (TypeError, ValueError):
         dj = None
     if dj is None:
-        return cache_key(build_model(design, loc), resolve(resolution))
+        return cache_key(build_model(design, loc), _res(resolution))
     try:
         return _memo_key(dj, rj)
     except InvalidInput as exc:  # re-raise with the caller's location

@@ -14,7 +14,10 @@ from rpsp.pareto import hypervolume, nondominated
 OBJECTIVES = ("inv_volume", "gamma_pt")
 #: the fields of a design's evaluation a job's row keeps
 ROW_FIELDS = ("a", "alpha", "inv_volume", "gamma_pt", "volume", "n_feasible", "kci_max", "empty",
-              "empty_reason", "infeasibility", "cached")
+              "empty_reason", "infeasibility", "cached", "volume_error", "gamma_pt_error", "volume_rel_error",
+              "gamma_pt_rel_error", "tolerance", "tolerance_met")
+#: a front entry's estimated errors (one σ, absolute: m·rad³ and W), copied from its row when present
+FRONT_ERRORS = ("volume_error", "gamma_pt_error", "tolerance_met")
 
 
 def design_row(v: dict) -> dict:
@@ -49,8 +52,8 @@ def pareto_of(rows: list[dict], ref=None) -> tuple[list[dict], float | None, lis
     idx = np.asarray(nondominated(F), dtype=int)
     front = sorted((feas[i][0] for i in idx), key=lambda r: (r["inv_volume"], r["gamma_pt"]))
     hv = float(hypervolume(F[idx], ref)) if ref is not None else None
-    pareto = [{"a": r["a"], "alpha": r["alpha"], "inv_volume": r["inv_volume"], "gamma_pt": r["gamma_pt"]}
-              for r in front]
+    pareto = [{"a": r["a"], "alpha": r["alpha"], "inv_volume": r["inv_volume"], "gamma_pt": r["gamma_pt"],
+               **{k: r[k] for k in FRONT_ERRORS if k in r}} for r in front]
     return pareto, hv, None if ref is None else [float(x) for x in ref]
 
 

@@ -7,7 +7,8 @@ from .evaluate import (CONVENTIONS, OBJECTIVES_VERSION, SLICE_N_PHI_MAX, SLICE_N
                        DesignEvaluation, design_cache_key, evaluate_design, lambda_pt, lambda_slice,
                        orientation_slice, power_maximum, slice_cache_key)
 from .power import PowerMaximum, maximise_power, stationarity_residual
-from .resolution import (MAX_GRID_POINTS, MAX_N_H, MAX_N_PHI, RESOLUTIONS, Resolution, resolve_resolution)
+from .resolution import (MAX_GRID_POINTS, MAX_N_H, MAX_N_PHI, REFINEMENT, RESOLUTIONS, TOLERANCES, Resolution,
+                         resolve_resolution)
 from .workspace import Lattice, SliceSet, Workspace, feasible_set, feasible_slice
 from .design_sweep import SweepResult, sweep
 
@@ -15,7 +16,8 @@ __all__ = [
     "CONVENTIONS", "VOLUME_MODES", "OBJECTIVES_VERSION", "DesignEvaluation", "design_cache_key",
     "evaluate_design", "lambda_pt", "power_maximum", "lambda_slice", "orientation_slice", "slice_cache_key", "SLICE_N_PHI_MIN",
     "SLICE_N_PHI_MAX", "PowerMaximum", "maximise_power",
-    "stationarity_residual", "RESOLUTIONS", "Resolution", "resolve_resolution", "MAX_N_H", "MAX_N_PHI",
+    "stationarity_residual", "RESOLUTIONS", "TOLERANCES", "REFINEMENT", "Resolution", "resolve_resolution",
+    "MAX_N_H", "MAX_N_PHI",
     "MAX_GRID_POINTS", "Lattice", "Workspace", "feasible_set",
     "SliceSet", "feasible_slice", "sweep", "SweepResult",
 ]

@@ -14,7 +14,7 @@ import numpy as np
 from ..dynamics import leg_power_tensor
 from ..model import Model
 from .power import PowerMaximum, maximise_power, maximise_power_at
-from .resolution import Resolution, resolve_resolution
+from .resolution import REFINEMENT, RESOLUTIONS, TOLERANCES, Resolution, resolve_resolution
 from .workspace import Workspace, feasible_set, feasible_slice
 
 #: Poses per call of leg_power_tensor (memory: N·64 doubles per intermediate).
@@ -22,8 +22,15 @@ POWER_CHUNK = 8192
 CONVENTIONS = ("twist", "euler")
 VOLUME_MODES = ("4d", "literal")
 #: Bumped whenever this package changes a number; part of every design cache key.
-OBJECTIVES_VERSION = "4"
+OBJECTIVES_VERSION = "5"
 ESTIMATORS = ("supersampled", "centres")
+#: Flood-fill rings of the boundary supersampling: a sampled cell whose sub-points on the side of an unsampled
+#: axis neighbour disagree with that neighbour's centre adds the neighbour, at most this many times over.
+SUPERSAMPLE_RINGS = 1
+#: Relative uncertainty assigned to the interior midpoint (curvature) correction of Γ_pt.
+CURVATURE_UNCERTAINTY = 0.5
+#: sub-point o of a cell is +¼ cell on axis d (h, φx, φy, φz) iff _BITS[o, d]
+_BITS = ((np.arange(16)[:, None] >> np.array([3, 2, 1, 0])) & 1).astype(bool)
 #: Angle cells per axis of an orientation slice (:func:`orientation_slice`).
 SLICE_N_PHI_MIN, SLICE_N_PHI_MAX = 4, 96
 
@@ -100,6 +107,12 @@ class DesignEvaluation:
     n_evaluated: int = 0
     cache_key: str = ""
     notes: list[str] = field(default_factory=list)
+    # estimated errors (one standard deviation, absolute; same units as volume and gamma_pt; None when empty)
+    volume_error: float | None = None
+    gamma_pt_error: float | None = None
+    tolerance: float | None = None       # the named resolution's promise (2σ relative); None for an explicit grid
+    tolerance_met: bool | None = None    # whether 2σ/value ≤ tolerance for V_T and Γ_pt; None for explicit grids
+    requested_resolution: str | dict | None = None  # what was asked for (a preset name or the grid)
     workspace: Workspace | None = field(default=None, repr=False)
     lam: np.ndarray | None = field(default=None, repr=False)  # λ_pt per feasible cell (workspace order)
 
@@ -116,14 +129,34 @@ class DesignEvaluation:
             "volume_mode": self.volume_mode, "lambda_max": f(self.lambda_max), "lambda_min": f(self.lambda_min),
             "max_residual": f(self.max_residual), "n_evaluated": int(self.n_evaluated),
             "cache_key": self.cache_key, "notes": list(self.notes),
+            "volume_error": f(self.volume_error), "gamma_pt_error": f(self.gamma_pt_error),
+            "volume_rel_error": f(self.volume_rel_error), "gamma_pt_rel_error": f(self.gamma_pt_rel_error),
+            "tolerance": f(self.tolerance), "tolerance_met": self.tolerance_met,
+            "requested_resolution": self.requested_resolution,
         }
+
+    @property
+    def volume_rel_error(self) -> float | None:
+        """volume_error / volume (one σ, relative); None when empty."""
+        if self.volume_error is None or not self.volume > 0:
+            return None
+        return float(self.volume_error / self.volume)
+
+    @property
+    def gamma_pt_rel_error(self) -> float | None:
+        """gamma_pt_error / gamma_pt (one σ, relative); None when empty."""
+        if self.gamma_pt_error is None or not self.gamma_pt:
+            return None
+        return float(self.gamma_pt_error / abs(self.gamma_pt))
 
 
 def design_cache_key(model: Model, resolution="standard", D: float = 1.0, convention: str = "twist",
                      volume_mode: str = "4d", estimator: str = "supersampled") -> str:
-    """Stable key of one evaluation: the model's key plus resolution, D, convention, volume mode, estimator."""
+    """Stable key of one evaluation: the model's key plus resolution, D, convention, volume mode, estimator.
+    A preset name (refined adaptively) keys apart from its grid given explicitly (never refined)."""
     res = resolve_resolution(resolution)
-    payload = json.dumps({"m": model.cache_key(), "r": [res.n_h, res.n_phi], "D": repr(check_D(D)),
+    r = [res.n_h, res.n_phi] if not isinstance(resolution, str) else [res.n_h, res.n_phi, resolution]
+    payload = json.dumps({"m": model.cache_key(), "r": r, "D": repr(check_D(D)),
                           "c": check_convention(convention), "v": check_volume_mode(volume_mode), "e": estimator,
                           "ov": OBJECTIVES_VERSION}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(payload.encode()).hexdigest()[:32]
@@ -147,63 +180,168 @@ def _subcells_feasible(model: Model, qb: np.ndarray, step: np.ndarray, offs: np.
         return evaluate_constraints(model, q, with_kci=model.kci_min > 0).feasible.reshape(-1, len(offs))
 
 
-def _supersampled(model: Model, ws, D: float, convention: str, unit: float):
-    """V_T and Γ_pt with the boundary cells supersampled: each cell whose feasibility differs from an axis
-    neighbour is evaluated at the 2⁴ points (±¼ cell per axis) of a twice finer lattice and counts the
-    fraction of them that are feasible. Point sampling stays unbiased; the boundary, where a plain count of
-    cell centres is quantised by whole layers, gets the finer lattice. λ_pt is evaluated at every feasible
-    cell centre (a boundary cell with a feasible centre weighs it by its fraction) and, for a boundary cell
-    whose centre is infeasible, once at the centroid of its feasible sub-points, weighted by its fraction
-    (midpoint rule on the feasible part; λ at every feasible sub-point instead moved Γ_pt by ≤ 0.15 % on
-    Table I for 4× the evaluations, docs/objectives.md)."""
+def _seed(key: str) -> int:
+    """A fixed seed from a hex digest (of the model's key and the grid: the same design and grid give the same
+    sample points whatever D, convention or volume mode, so λ_pt(D) = D³·λ_pt(1) holds exactly)."""
+    return int(key[:16], 16)
+
+
+def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed: int):
+    """V_T and Γ_pt with the boundary cells supersampled, and their estimated errors.
+
+    Cells: every cell whose feasibility differs from an axis neighbour's is sampled at 2⁴ points, one in each
+    of its 2⁴ sub-cells (±¼ cell per axis, the pattern shifted by a random offset in [−¼, ¼]⁴ cell per cell:
+    randomised stratified sampling, so a cell's feasible fraction is unbiased and a wall aligned with the
+    lattice cannot alias). A sampled cell whose sub-points on the side of an unsampled axis neighbour
+    disagree with that neighbour's centre adds the neighbour (SUPERSAMPLE_RINGS times over): thin fins and
+    corners the centres miss. Other cells count their centre (1 or 0).
+
+    λ_pt: at the centre of every unsampled feasible cell (with a second-order midpoint correction
+    Σ_d δ²_d λ / 24 where both axis neighbours are such cells) and, for a sampled cell with a feasible
+    sub-point, at one of its feasible sub-points picked at random (an unbiased estimate of the cell's
+    ∫ λ over its feasible part), weighted by its fraction.
+
+    Errors (one σ): V_T from the sampled cells, each contributing (discordant sub-cell edges)/256 of a cell²
+    (a stratum cut by the boundary has variance p(1−p) ≤ ¼ and shows as a discordant edge; measured against
+    Monte Carlo references, docs/objectives.md); Γ_pt from the same fraction variances weighted by
+    (λ_b − Γ)², the one-point λ sampling (within-cell variance from the neighbours' λ differences, Σ_d Δλ_d²/12)
+    and CURVATURE_UNCERTAINTY × the midpoint correction. Returns (volume, gamma, λ per feasible cell in
+    workspace order, residuals, volume σ, gamma σ, sub-points evaluated)."""
     lat = ws.lattice
-    B = ws.boundary_cells()
     F = ws.feasible
+    off0 = np.array([lo for lo, _ in ws.box])
     offs = np.array(np.meshgrid(*[[-0.25, 0.25]] * 4, indexing="ij")).reshape(4, -1).T  # (16, 4)
     step = np.array([lat.dh, lat.dphi, lat.dphi, lat.dphi])
-    qb = ws.cell_poses(B)
-    feas_sub = _subcells_feasible(model, qb, step, offs)  # (n_boundary, 16)
-    frac_b = feas_sub.mean(axis=1)
-    centre_b = F[B]
-    q_c = ws.feasible_poses()
-    outside = ~centre_b & (frac_b > 0)
-
-    def sub_poses(rows, sel):  # the selected sub-points of boundary cells ``rows`` (no (n, 16, 4) array)
-        r, o = np.nonzero(sel)
-        return qb[rows[r]] + offs[o] * step
-
-    fo = feas_sub[outside]
-    q_o = qb[outside] + (fo @ offs) / fo.sum(axis=1)[:, None] * step
-    w_o = frac_b[outside]
-    pm = power_maximum(model, np.concatenate([q_c, q_o]), D=D, convention=convention)
+    rng = np.random.default_rng(seed)
+    # box arrays padded by one cell (never feasible, never sampled), addressed by flat index: an axis
+    # neighbour is flat ± stride[d]
+    pshape = tuple(n + 2 for n in F.shape)
+    stride = np.array([pshape[1] * pshape[2] * pshape[3], pshape[2] * pshape[3], pshape[3], 1])
+    Fp = np.zeros(pshape, dtype=bool)
+    Fp[1:-1, 1:-1, 1:-1, 1:-1] = F
+    Fp = Fp.ravel()
+    sampled = np.zeros(Fp.size, dtype=bool)
+    frontier = np.pad(ws.boundary_cells(), 1).ravel()
+    flat_l, fs_l, jit_l = [], [], []
+    for ring in range(SUPERSAMPLE_RINGS + 1):
+        flat = np.flatnonzero(frontier & ~sampled)
+        if len(flat) == 0:
+            break
+        sampled[flat] = True
+        jit = (rng.random((len(flat), 4)) - 0.5) * 0.5
+        idx = np.stack(np.unravel_index(flat, pshape), axis=1) - 1
+        fs = _subcells_feasible(model, lat.poses(idx + off0) + jit * step, step, offs)
+        flat_l.append(flat), fs_l.append(fs), jit_l.append(jit)
+        if ring == SUPERSAMPLE_RINGS:
+            break
+        frontier = np.zeros(Fp.size, dtype=bool)
+        f5 = fs.reshape(-1, 2, 2, 2, 2)
+        for d in range(4):
+            for side in (0, 1):
+                half = np.take(f5, side, axis=d + 1).reshape(len(fs), 8)
+                nb = flat + (stride[d] if side else -stride[d])
+                differ = np.where(Fp[nb], ~half.all(axis=1), half.any(axis=1))
+                frontier[nb[differ]] = True
+        frontier &= np.pad(np.ones(F.shape, dtype=bool), 1).ravel()  # not into the padding
+    flat = np.concatenate(flat_l)
+    fs = np.concatenate(fs_l)
+    jit = np.concatenate(jit_l)
+    idx = np.stack(np.unravel_index(flat, pshape), axis=1) - 1
+    n_sub = fs.size
+    cnt = fs.sum(axis=1)
+    frac = cnt / 16.0
+    centre = Fp[flat]
+    # λ: unsampled feasible centres; one random feasible sub-point per sampled cell with any; the centre of a
+    # sampled feasible cell none of whose sub-points is feasible (weight 0, for the per-cell λ only)
+    inner = Fp & ~sampled
+    iflat = np.flatnonzero(inner)
+    rows = np.flatnonzero(cnt > 0)
+    k = np.minimum((rng.random(len(rows)) * cnt[rows]).astype(np.int64), cnt[rows] - 1)
+    pick = np.argmax(np.cumsum(fs[rows], axis=1) > k[:, None], axis=1)
+    pos = jit[rows] + offs[pick]                     # sampled point's offset from its cell centre (cells)
+    q_s = lat.poses(idx[rows] + off0) + pos * step
+    bare = np.flatnonzero(centre & (cnt == 0))
+    q_i = lat.poses(np.stack(np.unravel_index(iflat, pshape), axis=1) - 1 + off0)
+    pm = power_maximum(model, np.concatenate([q_i, q_s, lat.poses(idx[bare] + off0)]), D=D, convention=convention)
     lam_all, resid_all = pm.lam, pm.residual
-    lam_c, lam_o = lam_all[:len(q_c)], lam_all[len(q_c):]
-    if len(lam_o) and not np.all(np.isfinite(lam_o)):
-        # a centroid outside the set where λ is undefined: that cell's feasible sub-points instead
-        bad = np.flatnonzero(~np.isfinite(lam_o))
-        rows = np.flatnonzero(outside)[bad]
-        sel = feas_sub[rows]
-        lam_s = lambda_pt(model, sub_poses(rows, sel), D=D, convention=convention)
-        owner = np.repeat(np.arange(len(rows)), sel.sum(axis=1))
-        lam_o[bad] = np.bincount(owner, weights=lam_s, minlength=len(rows)) / sel.sum(axis=1)
-    # weights: interior feasible centres 1; boundary cells with a feasible centre their fraction (λ of the
-    # centre); the other boundary cells their fraction (λ at their centroid)
-    Fb = np.zeros_like(F, dtype=float)
-    Fb[B] = frac_b
-    w_c = np.where(B[F], Fb[F], 1.0)
-    cells = float(w_c.sum() + w_o.sum())
+    n_i, n_s = len(q_i), len(q_s)
+    lam_s = lam_all[n_i:n_i + n_s]
+    if n_s and not np.all(np.isfinite(lam_s)):  # a feasible pose where λ is undefined: the others' mean
+        good = np.isfinite(lam_s)
+        lam_s[~good] = np.mean(lam_s[good]) if good.any() else 0.0
+    L = np.full(Fp.size, np.nan)   # λ used per cell (NaN: none)
+    W = np.zeros(Fp.size)          # weight (feasible fraction) per cell
+    L[iflat] = lam_all[:n_i]
+    W[iflat] = 1.0
+    L[flat[rows]] = lam_s
+    W[flat] = frac
+    if len(bare):
+        Lb = L.copy()
+        Lb[flat[bare]] = lam_all[n_i + n_s:]
+        lam_cells = Lb[Fp]
+    else:
+        lam_cells = L[Fp]
+    cells = float(W.sum())
     volume = cells * unit
-    gamma = float((np.sum(w_c * lam_c) + np.sum(w_o * lam_o)) / cells) if cells > 0 else float("nan")
-    return volume, gamma, lam_c, resid_all if len(resid_all) else np.zeros(1)
+    if not cells > 0:
+        return 0.0, float("nan"), lam_cells, resid_all, 0.0, None, n_sub
+    num = float(np.sum(W[iflat] * L[iflat]) + np.sum(W[flat[rows]] * lam_s))
+    # second-order midpoint correction over the unsampled interior: Σ_d f''_d / 24 per cell, f''_d from the
+    # cell's λ and its two axis neighbours' (at the neighbour's centre, or at its sampled point, whose offset
+    # along d is known: a parabola through three unequally spaced points)
+    Pd = np.zeros((4, Fp.size))
+    Pd[:, flat[rows]] = pos.T
+    f0 = L[iflat]
+    corr = 0.0
+    for d in range(4):
+        xm = -1.0 + Pd[d, iflat - stride[d]]
+        xp = 1.0 + Pd[d, iflat + stride[d]]
+        fm, fp = L[iflat - stride[d]], L[iflat + stride[d]]
+        with np.errstate(invalid="ignore"):
+            f2 = 2 * ((fp - f0) / xp - (f0 - fm) / (-xm)) / (xp - xm)
+        corr += float(np.nansum(f2)) / 24.0
+    gamma = (num + corr) / cells
+    # errors: V_T from the discordant sub-cell edges of the sampled cells
+    f5 = fs.reshape(-1, 2, 2, 2, 2)
+    disc = ((f5[:, 0] != f5[:, 1]).reshape(len(fs), -1).sum(axis=1)
+            + (f5[:, :, 0] != f5[:, :, 1]).reshape(len(fs), -1).sum(axis=1)
+            + (f5[:, :, :, 0] != f5[:, :, :, 1]).reshape(len(fs), -1).sum(axis=1)
+            + (f5[..., 0] != f5[..., 1]).reshape(len(fs), -1).sum(axis=1))
+    var_f = disc / 256.0
+    vol_sigma = unit * math.sqrt(float(var_f.sum()))
+    lb = L[flat]
+    lb = np.where(np.isfinite(lb), lb, gamma)
+    # one-point λ of a sampled cell: its within-cell variance from the axis neighbours' λ, (λ_b − λ_n)²/2
+    # averaged over them (two independent points when the neighbour is sampled too; a cell without any
+    # neighbour's λ gets the mean over the others; with no neighbour λ anywhere, λ_b² itself: ±100 %)
+    acc = np.zeros(len(flat))
+    m = np.zeros(len(flat))
+    for d in range(4):
+        for sd in (-stride[d], stride[d]):
+            ln = L[flat + sd]
+            g = np.isfinite(ln)
+            acc[g] += (lb[g] - ln[g]) ** 2 / 2
+            m[g] += 1
+    has = (m > 0) & (cnt > 0)
+    s2 = np.where(m > 0, acc / np.maximum(m, 1), float(np.mean(acc[has] / m[has])) if has.any() else lb ** 2)
+    var_num = float(np.sum(var_f * (lb - gamma) ** 2) + np.sum(frac ** 2 * s2 * (cnt > 0)))
+    gamma_sigma = math.sqrt(var_num / cells ** 2 + (CURVATURE_UNCERTAINTY * corr / cells) ** 2)
+    return volume, float(gamma), lam_cells, resid_all, vol_sigma, gamma_sigma, n_sub
 
 
 def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convention: str = "twist",
                     volume_mode: str = "4d", keep_workspace: bool = False,
                     estimator: str = "supersampled") -> DesignEvaluation:
-    """V_T, Γ_pt and diagnostics of one design (see docs/objectives.md).
+    """V_T, Γ_pt, their estimated errors and diagnostics of one design (see docs/objectives.md).
 
-    ``estimator="supersampled"`` (default) evaluates the boundary cells on a twice finer lattice
-    (:func:`_supersampled`); ``"centres"`` counts feasible cell centres only.
+    ``estimator="supersampled"`` (default) evaluates the boundary cells on a twice finer, randomly shifted
+    lattice (:func:`_supersampled`); ``"centres"`` counts feasible cell centres only (no error estimate).
+
+    A preset name (``"coarse"``, ``"standard"``, ``"fine"``) promises 2σ relative errors of V_T and Γ_pt
+    within ``TOLERANCES[name]``: when its grid misses that, the design is re-evaluated on the grids of
+    ``REFINEMENT[name]`` in turn (the last is the cost cap) and the first that meets it is returned, else the
+    last with ``tolerance_met=False``; ``resolution`` is the grid used. An explicit ``{"n_h", "n_phi"}`` (or
+    a :class:`Resolution`) is evaluated on exactly that grid (``tolerance``/``tolerance_met`` None).
 
     An empty workspace is a result (``empty=True`` with ``empty_reason`` and ``infeasibility`` > 0),
     not an error. Bad inputs raise ``ValueError`` naming the limit.
@@ -215,7 +353,75 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
     check_volume_mode(volume_mode)
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator: must be one of {ESTIMATORS}, got {estimator!r}")
-    key = design_cache_key(model, res, D, convention, volume_mode, estimator)
+    named = isinstance(resolution, str) and resolution in TOLERANCES and estimator == "supersampled"
+    key = design_cache_key(model, resolution if named else res, D, convention, volume_mode, estimator)
+    ev = _evaluate_grid(model, res, D, convention, volume_mode, keep_workspace, estimator, key)
+    if not named:
+        ev.requested_resolution = res.to_dict()
+        return ev
+    tol = TOLERANCES[resolution]
+    n_eval = ev.n_evaluated
+    met = _meets(ev, tol)
+    if ev.empty and _near_empty(ev, model):  # a sliver or a near miss: a finer grid may find cells
+        met = False
+    tried = res
+    for nxt in REFINEMENT[resolution]:
+        if met is not False:
+            break
+        tried = nxt
+        nev = _evaluate_grid(model, nxt, D, convention, volume_mode, keep_workspace, estimator, key)
+        n_eval += nev.n_evaluated
+        if nev.empty and not ev.empty:
+            # feasible sub-points found on a coarser grid prove the set non-empty: keep that result
+            ev.notes.append(f"{nxt.n_h}×{nxt.n_phi} found no feasible cell; the coarser result is kept")
+            break
+        ev = nev
+        met = _meets(ev, tol)
+        if ev.empty and _near_empty(ev, model):
+            met = False
+    if ev.empty:
+        met = None
+    ev.tolerance, ev.tolerance_met, ev.requested_resolution = tol, met, resolution
+    ev.n_evaluated, ev.wall_s = n_eval, time.perf_counter() - t0
+    if ev.resolution != res:
+        ev.notes.append(f"refined from {resolution} ({res.n_h}×{res.n_phi}) to {ev.resolution.n_h}×"
+                        f"{ev.resolution.n_phi}: 2σ relative error above {tol:g} on the coarser grid(s)")
+    if met is False:
+        ev.notes.append(f"tolerance {tol:g} (2σ relative) not met up to the cost cap {tried.n_h}×"
+                        f"{tried.n_phi}: V_T ±{2 * ev.volume_rel_error:.2%}, Γ_pt "
+                        f"±{2 * ev.gamma_pt_rel_error:.2%} (2σ)")
+    return ev
+
+
+#: An empty result at a named resolution is refined when its largest KCI is at least this fraction of kci_min
+#: (a KCI-limited near miss) or when cell centres were feasible but no sub-point (a sliver).
+NEAR_EMPTY_KCI = 0.8
+#: ... or when the probe's closest pose misses geometric feasibility by less than this normalised excess
+#: (2 % of a stroke range, say: (1.0227, 0.4284) and (0.7824, 0.0385) miss by 0.020 and 0.024 at `coarse` and
+#: have workspaces at `standard`; 1 of 38 random geometric empties of the default box missed by < 0.05).
+NEAR_EMPTY_VIOLATION = 0.05
+
+
+def _near_empty(ev: DesignEvaluation, model: Model) -> bool:
+    if ev.empty_reason and ev.empty_reason.startswith("resolution:"):
+        return True
+    if ev.kci_max is None:  # geometric: infeasibility = kci_min + 1 + the probe's smallest excess
+        return ev.infeasibility - model.kci_min - 1.0 < NEAR_EMPTY_VIOLATION
+    return model.kci_min > 0 and ev.kci_max >= NEAR_EMPTY_KCI * model.kci_min
+
+
+def _meets(ev: DesignEvaluation, tol: float) -> bool | None:
+    """2σ relative errors of V_T and Γ_pt both ≤ tol; None for an empty result (nothing to refine: an empty
+    result's reason says whether a finer grid could find cells)."""
+    if ev.empty or ev.volume_error is None or ev.gamma_pt_error is None:
+        return None
+    return bool(2 * ev.volume_rel_error <= tol and 2 * ev.gamma_pt_rel_error <= tol)
+
+
+def _evaluate_grid(model: Model, res: Resolution, D: float, convention: str, volume_mode: str,
+                   keep_workspace: bool, estimator: str, key: str) -> DesignEvaluation:
+    """One evaluation on exactly the grid ``res`` (inputs checked by :func:`evaluate_design`)."""
+    t0 = time.perf_counter()
     ws = feasible_set(model, res)
     lat = ws.lattice
     common = dict(a=model.a, alpha=model.alpha, resolution=res, convention=convention, D=D,
@@ -241,13 +447,17 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
     q = ws.feasible_poses()
     n = q.shape[0]
     unit = lat.cell_volume if volume_mode == "4d" else lat.dphi ** 3
+    v_err = g_err = None
+    n_sub = 0
     if estimator == "centres":
         pm = power_maximum(model, q, D=D, convention=convention)
         lam, resid = pm.lam, pm.residual
         volume = n * unit
         gamma = float(np.mean(lam))
     else:
-        volume, gamma, lam, resid = _supersampled(model, ws, D, convention, unit)
+        volume, gamma, lam, resid, v_err, g_err, n_sub = _supersampled(
+            model, ws, D, convention, unit, _seed(hashlib.sha256(f"{model.cache_key()}|{res.n_h}x{res.n_phi}".encode()).hexdigest()))
+        common["n_evaluated"] = ws.n_evaluated + n_sub
         if not volume > 0:
             # every feasible centre is a boundary cell none of whose 2⁴ sub-points is feasible: the set is
             # thinner than this lattice resolves (e.g. a KCI-limited sliver); a result, not 1/0
@@ -262,7 +472,7 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
                             h_range=(float(q[:, 0].min()), float(q[:, 0].max())), kci_max=ws.kci_max,
                             empty=False, empty_reason=None, infeasibility=0.0, wall_s=time.perf_counter() - t0,
                             lambda_max=float(lam.max()), lambda_min=float(lam.min()),
-                            max_residual=float(resid.max()),
+                            max_residual=float(resid.max()), volume_error=v_err, gamma_pt_error=g_err,
                             workspace=ws if keep_workspace else None, lam=lam if keep_workspace else None,
                             **common)
 

@@ -40,6 +40,20 @@ RESOLUTIONS: dict[str, Resolution] = {
 }
 
 
+#: What a named resolution promises: the estimated relative error of V_T and of Γ_pt at two standard deviations
+#: (2·volume_error/V_T, 2·gamma_pt_error/Γ_pt) at most this. A preset whose own grid misses it refines along
+#: its ladder (REFINEMENT) and reports ``tolerance_met=False`` with the reached errors when even the ladder's
+#: last grid (its cost cap) misses it. Explicit ``{"n_h", "n_phi"}`` grids are never refined.
+TOLERANCES: dict[str, float] = {"coarse": 0.03, "standard": 0.01, "fine": 0.003}
+#: Grids a preset may refine to, in order; the last is its cost cap (about 8×, 4× and 3× the preset's own
+#: cost for typical designs: cells grow as n_h·n_phi³, boundary work as n_h·n_phi²).
+REFINEMENT: dict[str, tuple[Resolution, ...]] = {
+    "coarse": (Resolution(16, 24), Resolution(24, 36)),
+    "standard": (Resolution(32, 48), Resolution(40, 56)),
+    "fine": (Resolution(48, 72), Resolution(56, 80)),
+}
+
+
 def _int(name: str, v: Any, hi: int) -> int:
     if isinstance(v, bool):
         raise ValueError(f"resolution.{name}: must be an integer, got {v!r}")
