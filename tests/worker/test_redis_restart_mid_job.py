@@ -15,7 +15,7 @@ import httpx
 import numpy as np
 import pytest
 from rpsp.model import make_model
-from rpsp.objectives import evaluate_design, resolve_resolution
+from rpsp.objectives import evaluate_design
 
 from .conftest import wait_job_through_outage, wait_progress
 
@@ -57,7 +57,7 @@ def test_sweep_survives_redis_restart_at_20_percent(redis_factory, stack_factory
     from rpsp_services.job_specs import sweep_designs
 
     designs = sweep_designs({"kind": "sweep", "n_a": N, "n_alpha": N})
-    res_std = resolve_resolution("standard")
+    res_std = "standard"  # the service passes the name: refined to its tolerance, as here
     for i in range(0, N * N, 37):
         d, row = designs[i], grid[i]
         assert (row["a"], row["alpha"]) == pytest.approx((d["a"], d["alpha"]), abs=1e-15)

@@ -19,7 +19,7 @@ import httpx
 import numpy as np
 import pytest
 from rpsp.model import make_model
-from rpsp.objectives import evaluate_design, resolve_resolution
+from rpsp.objectives import evaluate_design
 from rpsp.optimize import DesignProblem, run_optimizer
 
 from tests._support import assert_close
@@ -90,7 +90,7 @@ def test_api_sigterm_answers_the_request_in_flight(redis_factory, stack_factory)
     t.join(120)
     assert "error" not in out, out.get("error")
     assert out["r"].status_code == 200, out["r"].text
-    ref = evaluate_design(make_model(0.5, np.pi / 4, params={"kci_min": 0.0}), resolve_resolution("fine"))
+    ref = evaluate_design(make_model(0.5, np.pi / 4, params={"kci_min": 0.0}), "fine")  # as the service: by name
     assert out["r"].json()["inv_volume"] == pytest.approx(ref.inv_volume, rel=1e-12)
     proc.p.wait(30)  # and then it exits
 
@@ -127,7 +127,7 @@ def test_every_service_restarted_one_by_one_while_jobs_run(redis_factory, stack_
     res = httpx.get(f"{current()}/api/v1/jobs/{ids['sweep']}/result", timeout=30).json()
     grid = res["grid"]
     assert len(grid) == 25 and res["failed"] == 0
-    std = resolve_resolution("standard")
+    std = "standard"  # the service passes the name (refined to its tolerance)
     compared = 0
     for row in grid[::3]:
         ref = evaluate_design(make_model(row["a"], row["alpha"]), std)
