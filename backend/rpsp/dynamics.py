@@ -289,8 +289,13 @@ def energies(model: Model, q, qd) -> tuple[np.ndarray, np.ndarray]:
     return d.T, d.U
 
 
-def actuator_forces(terms: DynamicsTerms) -> tuple[np.ndarray, np.ndarray]:
-    """F = J_s^{-T}·Q (virtual work) and a per-state flag of a singular J_s (F = NaN there)."""
+def actuator_forces(terms: DynamicsTerms, backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+    """F = J_s^{-T}·Q (virtual work) and a per-state flag of a singular J_s (F = NaN there; singular where
+    det J_s is not finite or |det J_s| ≤ 1e-12). ``backend="auto"`` runs the compiled twin in
+    :mod:`rpsp._fast` when numba is available (the same LU with partial pivoting per state, tested equal to
+    this numpy path, ``backend="numpy"``)."""
+    if _compiled(backend):
+        return _fast.actuator_forces_fast(terms.J_s, terms.Q)
     JT = np.swapaxes(terms.J_s, 1, 2)
     det = np.linalg.det(JT)
     ok = np.isfinite(det) & (np.abs(det) > 1e-12)

@@ -1,7 +1,8 @@
 """Compiled (numba) twins of the core's hot loops, one module per core module they accelerate.
 
 * :mod:`.kinematics` — the constraints of eqs. 96c-f and the KCI per pose (``rpsp.kinematics``);
-* :mod:`.dynamics` — Kane's equations and the leg-power tensor of λ_pt (``rpsp.dynamics``);
+* :mod:`.dynamics` — Kane's equations, the actuator forces and the leg-power tensor of λ_pt
+  (``rpsp.dynamics``);
 * :mod:`.power` — the λ_pt maximiser, and the tensor and maximiser per chunk of poses in cache
   (``rpsp.objectives.power``);
 * :mod:`.workspace` — every constraint on the workspace lattice, its boundary sub-points and the violation
@@ -22,11 +23,11 @@ from __future__ import annotations
 
 from ._numba import HAVE_NUMBA
 from ._warmup import warmup
-from .dynamics import dynamics_terms_fast, leg_power_tensor_fast
+from .dynamics import actuator_forces_fast, dynamics_terms_fast, leg_power_tensor_fast
 from .kinematics import constraints_fast, kci_fast
 from .power import LAMBDA_CHUNK, MAXIMISE_CHUNK, lambda_fast, maximise_power_fast
 from .workspace import grid_constraints, grid_violations, subcells_feasible
 
-__all__ = ["HAVE_NUMBA", "LAMBDA_CHUNK", "MAXIMISE_CHUNK", "constraints_fast", "dynamics_terms_fast",
+__all__ = ["HAVE_NUMBA", "LAMBDA_CHUNK", "MAXIMISE_CHUNK", "actuator_forces_fast", "constraints_fast", "dynamics_terms_fast",
            "grid_constraints", "grid_violations", "kci_fast", "lambda_fast", "leg_power_tensor_fast",
            "maximise_power_fast", "subcells_feasible", "warmup"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import HAVE_NUMBA
-from .dynamics import dynamics_terms_fast, leg_power_tensor_fast
+from .dynamics import actuator_forces_fast, dynamics_terms_fast, leg_power_tensor_fast
 from .kinematics import constraints_fast, kci_fast
 from .power import lambda_fast, maximise_power_fast
 from .workspace import grid_constraints, grid_violations, subcells_feasible
@@ -32,7 +32,8 @@ def warmup() -> None:
     m = make_model(0.83, 0.46)
     q = np.array([[1.9, 0.05, -0.03, 0.1]])
     S = leg_power_tensor_fast(m, q)
-    dynamics_terms_fast(m, q, q * 0.1, q * 0.1)
+    d = dynamics_terms_fast(m, q, q * 0.1, q * 0.1)
+    actuator_forces_fast(d[7], d[1])
     constraints_fast(m, q)
     kci_fast(m, q)
     subcells_feasible(m, q, np.full(4, 0.01))

@@ -220,6 +220,10 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
     THd = np.zeros((5, 4))        # leg rates per curve
     THdd = np.zeros(4)            # leg angular accelerations, curve 0
     Iw = np.zeros((3, 3))
+    Wm = np.zeros((3, 3))         # per-pose scratch, allocated once
+    Dm = np.zeros((3, 3))
+    Wd2 = np.zeros((3, 3))
+    tau = np.zeros(3)
     masses = (p.m_cyl, p.m_pis, p.m_bl)
     pmasses = (p.m_mp, p.m_sc, p.m_pl)
     d_sc, I_rot, J_axis, grav = p.d_sc, p.I_rot, p.J_axis, p.g
@@ -276,7 +280,6 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
             R0 = ((X0[0], Y0[0], Z0[0]), (X0[1], Y0[1], Z0[1]), (X0[2], Y0[2], Z0[2]))
             R1 = ((X1[0], Y1[0], Z1[0]), (X1[1], Y1[1], Z1[1]), (X1[2], Y1[2], Z1[2]))
             R2 = ((X2[0], Y2[0], Z2[0]), (X2[1], Y2[1], Z2[1]), (X2[2], Y2[2], Z2[2]))
-            Wm = np.zeros((3, 3))
             for i in range(3):
                 for j in range(3):
                     acc = 0.0
@@ -288,7 +291,6 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
             W[k, 2] = 0.5 * (Wm[1, 0] - Wm[0, 1])
             if k == 0:
                 w = (W[0, 0], W[0, 1], W[0, 2])
-                Dm = np.zeros((3, 3))
                 for i in range(3):
                     for l in range(3):
                         # (2 R2 − [ω] R1)_il
@@ -300,7 +302,6 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
                         else:
                             wr = -w[1] * R1[0][l] + w[0] * R1[1][l]
                         Dm[i, l] = 2.0 * R2[i][l] - wr
-                Wd2 = np.zeros((3, 3))
                 for i in range(3):
                     for j in range(3):
                         acc = 0.0
@@ -337,13 +338,13 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
                         Q_out[n, kk] += Vb[kk + 1, leg, b, c] * fc
                         if c == 2:
                             G_out[n, kk] += mb * grav * Vb[kk + 1, leg, b, c]
-                        for ll in range(4):
+                        for ll in range(kk, 4):
                             M_out[n, kk, ll] += mb * Vb[kk + 1, leg, b, c] * Vb[ll + 1, leg, b, c]
             # leg rotor about e_i: T = ½ J θ̇², Q_k += J θ̇_k θ̈, M_kl += J θ̇_k θ̇_l
             T += 0.5 * J_axis * THd[0, leg] * THd[0, leg]
             for kk in range(4):
                 Q_out[n, kk] += J_axis * THd[kk + 1, leg] * THdd[leg]
-                for ll in range(4):
+                for ll in range(kk, 4):
                     M_out[n, kk, ll] += J_axis * THd[kk + 1, leg] * THd[ll + 1, leg]
         for b in range(3):
             mb = pmasses[b]
@@ -354,7 +355,7 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
                     Q_out[n, kk] += Vp[kk + 1, b, c] * fc
                     if c == 2:
                         G_out[n, kk] += mb * grav * Vp[kk + 1, b, c]
-                    for ll in range(4):
+                    for ll in range(kk, 4):
                         M_out[n, kk, ll] += mb * Vp[kk + 1, b, c] * Vp[ll + 1, b, c]
         hplat = q[n, 0]
         zc = hplat + d_sc[0] * R0[2][0] + d_sc[1] * R0[2][1] + d_sc[2] * R0[2][2]
@@ -364,7 +365,6 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
                Iw[1, 0] * W[0, 0] + Iw[1, 1] * W[0, 1] + Iw[1, 2] * W[0, 2],
                Iw[2, 0] * W[0, 0] + Iw[2, 1] * W[0, 1] + Iw[2, 2] * W[0, 2])
         T += 0.5 * (W[0, 0] * Iw0[0] + W[0, 1] * Iw0[1] + W[0, 2] * Iw0[2])
-        tau = np.zeros(3)
         for i in range(3):
             tau[i] = Iw[i, 0] * Wd[0] + Iw[i, 1] * Wd[1] + Iw[i, 2] * Wd[2]
         tau[0] += W[0, 1] * Iw0[2] - W[0, 2] * Iw0[1]
@@ -373,11 +373,71 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
         for kk in range(4):
             for i in range(3):
                 Q_out[n, kk] += W[kk + 1, i] * tau[i]
-                for ll in range(4):
+                for ll in range(kk, 4):
                     for j in range(3):
                         M_out[n, kk, ll] += W[kk + 1, i] * Iw[i, j] * W[ll + 1, j]
+        for kk in range(4):  # M is symmetric: its upper triangle was accumulated
+            for ll in range(kk + 1, 4):
+                M_out[n, ll, kk] = M_out[n, kk, ll]
         T_out[n] = T
         U_out[n] = U
+
+
+@kernel
+def _actuator_kernel(J, Q, F, singular):
+    """F = J_sᵀ⁻¹·Q per state by LU with partial pivoting (LAPACK's getrf/getrs: first largest pivot,
+    multipliers by the pivot's reciprocal), det J_s from the same factors; singular where det is not finite or
+    |det| ≤ 1e-12 (F = NaN there), the numpy reference's rule."""
+    A = np.zeros((4, 4))
+    b = np.zeros(4)
+    for n in range(J.shape[0]):
+        for i in range(4):
+            for j in range(4):
+                A[i, j] = J[n, j, i]
+            b[i] = Q[n, i]
+        det = 1.0
+        for k in range(4):
+            p = k
+            amax = abs(A[k, k])
+            for i in range(k + 1, 4):
+                if abs(A[i, k]) > amax:
+                    amax = abs(A[i, k])
+                    p = i
+            if p != k:
+                for j in range(4):
+                    A[k, j], A[p, j] = A[p, j], A[k, j]
+                b[k], b[p] = b[p], b[k]
+                det = -det
+            piv = A[k, k]
+            det *= piv
+            if piv == 0.0:
+                continue
+            r = 1.0 / piv
+            for i in range(k + 1, 4):
+                f = A[i, k] * r
+                for j in range(k + 1, 4):
+                    A[i, j] -= f * A[k, j]
+                b[i] -= f * b[k]
+        ok = np.isfinite(det) and abs(det) > 1e-12
+        singular[n] = not ok
+        if not ok:
+            for i in range(4):
+                F[n, i] = np.nan
+            continue
+        for i in range(3, -1, -1):
+            sm = b[i]
+            for j in range(i + 1, 4):
+                sm -= A[i, j] * F[n, j]
+            F[n, i] = sm / A[i, i]
+
+
+def actuator_forces_fast(J_s: np.ndarray, Q: np.ndarray):
+    """(F, singular) of :func:`rpsp.dynamics.actuator_forces`, compiled."""
+    J_s, Q = (np.ascontiguousarray(x, dtype=float) for x in (J_s, Q))
+    F = np.empty(Q.shape)
+    singular = np.empty(Q.shape[0], dtype=np.bool_)
+    _actuator_kernel(J_s, Q, F, singular)
+    return F, singular
 
 
 def leg_power_tensor_fast(model, q: np.ndarray) -> np.ndarray:
