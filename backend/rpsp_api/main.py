@@ -73,6 +73,7 @@ def _limits_into_document(doc: dict, settings: Settings) -> dict:
     cap("SweepJob", "n_a", "maximum", settings.max_sweep_designs)
     cap("SweepJob", "n_alpha", "maximum", settings.max_sweep_designs)
     cap("EvaluateBatchJob", "designs", "maxItems", settings.max_batch_designs)
+    cap("SampleJob", "n", "maximum", settings.max_sweep_designs)
 
     from .deps import fitting_resolutions
 

@@ -421,6 +421,8 @@ class _JobCommon(Strict):
         return _params_dict(p)
 
 
+#: a design variable's [lo, hi]: numbers as a parameter override takes them (|x| <= 1e6)
+ParamPair = Annotated[list[ParamNumber], Field(min_length=2, max_length=2)]
 #: a design variable's name: any scalar model parameter but a_min/a_max (rpsp.design_space.VARIABLE_NAMES)
 VariableName = Literal[VARIABLE_NAMES]  # type: ignore[valid-type]
 ObjectiveName = Literal[tuple(OBJECTIVES)]  # type: ignore[valid-type]
@@ -445,7 +447,8 @@ SPEC_FIELD = Field(None, description="N-variable job: the specification (envelop
                    examples=[{"envelope": {"centre": [1.95, 0.0, 0.0, 0.7854], "half_widths": [0.05, 0.03, 0.03, 0.05],
                                            "n": 3}}])
 HV_REF_K_FIELD = Field(None, description="Hypervolume reference point, one value per objective in its own unit "
-                                         "and sense (a maximised objective's designs count above it). Default "
+                                         "and sense, each > 0 (a maximised objective's designs count above "
+                                         "it). Default "
                                          "[200, 20] for (1/V_T, Γ_pt); an N-variable job's default: 200 for "
                                          "inv_volume, 20 for gamma_pt, 0 for margin, the widest stroke range "
                                          "the variables allow, the spec's force_max/power_max; none (null "
@@ -461,8 +464,8 @@ class OptimizeJob(_JobCommon):
     iterations: Int = Field(20, ge=1, description="Iterations (at most max_iterations; population x "
                                                   "iterations at most max_evaluations).")
     seed: Int = Field(0, ge=0, le=2**32 - 1)
-    hv_ref: Annotated[list[Finite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
-    variables: dict[VariableName, Pair] | None = VARIABLES_FIELD
+    hv_ref: Annotated[list[PositiveFinite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
+    variables: dict[VariableName, ParamPair] | None = VARIABLES_FIELD
     objectives: list[ObjectiveName] | None = OBJECTIVES_FIELD
     spec: DesignSpec | None = SPEC_FIELD
 
@@ -485,8 +488,8 @@ class SampleJob(_JobCommon):
     method: Literal["sobol", "lhs"] = Field("sobol", description="scipy.stats.qmc Sobol (scrambled) or "
                                                                  "LatinHypercube.")
     seed: Int = Field(0, ge=0, le=2**32 - 1)
-    hv_ref: Annotated[list[Finite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
-    variables: dict[VariableName, Pair] | None = VARIABLES_FIELD
+    hv_ref: Annotated[list[PositiveFinite], Field(min_length=2, max_length=6)] | None = HV_REF_K_FIELD
+    variables: dict[VariableName, ParamPair] | None = VARIABLES_FIELD
     objectives: list[ObjectiveName] | None = OBJECTIVES_FIELD
     spec: DesignSpec | None = SPEC_FIELD
 
@@ -665,7 +668,9 @@ class JobRows(Response):
 class JobResult(Response):
     """The result of a finished job. Every kind: kind, pareto, hypervolume, hv_ref, evaluations, cache_hits,
     wall_s, resolution. A sweep adds grid, n_a, n_alpha, failed; an evaluate_batch adds results, failed; an
-    optimize adds algorithm, history, iterations, cache_misses, seed, population."""
+    optimize adds algorithm, history, iterations, cache_misses, seed, population; an N-variable optimize adds
+    final_resolution, hypervolume_search, variable_names, objective_names/units/directions (and closest,
+    reasons when no design is feasible); a sample adds samples, method, n, seed, failed and the names."""
 
     kind: Literal["optimize", "sweep", "evaluate_batch", "sample"] = Field(..., description="The job's kind.")
     pareto: list[ParetoPoint] = Field(..., description="Non-dominated designs (both objectives minimised), "

@@ -31,7 +31,7 @@ def _designs(body):
         return []
     out = [body["design"]] if isinstance(body.get("design"), dict) else []
     out += [d for d in body.get("designs") or [] if isinstance(d, dict)]
-    if body.get("kind") in ("optimize", "sweep"):
+    if body.get("kind") in ("optimize", "sweep", "sample"):
         out.append(body)  # a job's preset/params
     return out
 
@@ -88,12 +88,82 @@ def _bounds_in_the_box(body: dict) -> None:
 def _unstatable_rules(body):
     for d in _designs(body):
         _drop_bad_pairs(d)
-    if isinstance(body, dict) and body.get("kind") in ("optimize", "sweep"):
+    if isinstance(body, dict) and body.get("kind") in ("optimize", "sweep", "sample"):
         _bounds_in_the_box(body)
+    if isinstance(body, dict) and body.get("kind") in ("optimize", "sample"):
+        _objective_parts(body)
+        _n_variable_rules(body)
     if isinstance(body, dict) and isinstance(body.get("spec"), dict):
         _spec_rules(body["spec"])
     _samples_rules(body.get("trajectory") if isinstance(body, dict) else None, body)
     return body
+
+
+#: what an objective that needs a part of the spec gets when the spec lacks it (small, so the job stays cheap)
+SPEC_PARTS = {"duty_cycles": [{"name": "heave", "n_samples": 21, "trajectory": {
+                  "kind": "sine", "axis": "h", "amplitude": 0.02, "frequency": 1.0,
+                  "centre": [1.95, 0.0, 0.0, 0.7854], "duration": 1.0}}],
+              "envelope": {"centre": [1.95, 0.0, 0.0, 0.7854], "half_widths": [0.05, 0.03, 0.03, 0.05], "n": 2}}
+
+
+def _objective_parts(body: dict) -> None:
+    """An N-variable job's objectives need parts of its spec (the ``spec`` field's description: force_peak and
+    power_peak need duty_cycles, margin an envelope; else 422 at objectives[i]): a spec that lacks the part an
+    objective needs is given a small one (:data:`SPEC_PARTS`), so those objectives are exercised, not dropped."""
+    import copy
+
+    from rpsp.design_space import OBJECTIVES
+
+    objectives = body.get("objectives")
+    if not isinstance(objectives, list):
+        return
+    needs = {OBJECTIVES[o].needs for o in objectives if isinstance(o, str) and o in OBJECTIVES}
+    for part in ("duty_cycles", "envelope"):
+        if part in needs:
+            if not isinstance(body.get("spec"), dict):
+                body["spec"] = {}
+            if not body["spec"].get(part):
+                body["spec"][part] = copy.deepcopy(SPEC_PARTS[part])
+
+
+def _n_variable_rules(body: dict) -> None:
+    """An N-variable job: each variable's pair sorted and clipped into its physical range (the base design's
+    a range, ...; one that collapses becomes a small range inside it), objectives listed once and only those
+    the spec has the parts for (else the paper's two), hv_ref one value per objective (else left out)."""
+    import math
+
+    from rpsp.design_space import OBJECTIVES, variable_limits
+    from rpsp_services.job_specs import base_design
+    from rpsp_services.specs import build_model
+
+    try:
+        model = build_model(base_design(body))
+    except Exception:  # the design's own parameters are rejected: that is the 422 the case tests
+        return
+    variables = body.get("variables")
+    if isinstance(variables, dict):
+        for name, v in list(variables.items()):
+            if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)):
+                continue
+            try:
+                p_lo, p_hi, open_lo = variable_limits(name, model)
+            except KeyError:
+                continue
+            p_lo = max(p_lo, -1e6) + (1e-6 if open_lo else 0.0)
+            p_hi = min(p_hi, 1e6)
+            lo, hi = (min(max(float(x), p_lo), p_hi) for x in sorted(v))
+            variables[name] = [lo, hi] if lo < hi else [p_lo, min(p_hi, p_lo + 1.0) if math.isfinite(p_lo) else p_hi]
+    spec = body.get("spec") if isinstance(body.get("spec"), dict) else {}
+    objectives = body.get("objectives")
+    if isinstance(objectives, list):
+        have = {"envelope": spec.get("envelope") is not None, "duty_cycles": bool(spec.get("duty_cycles")),
+                "evaluation": True, "params": True}
+        kept = [o for i, o in enumerate(objectives) if o in OBJECTIVES and o not in objectives[:i]
+                and have[OBJECTIVES[o].needs]]
+        body["objectives"] = kept if len(kept) >= 2 else ["inv_volume", "gamma_pt"]
+    k = len(body.get("objectives") or ["inv_volume", "gamma_pt"])
+    if isinstance(body.get("hv_ref"), list) and len(body["hv_ref"]) != k:
+        body.pop("hv_ref")
 
 
 def _spec_rules(spec: dict) -> None:
