@@ -114,6 +114,9 @@ class ManipulatorView:
                     for i in range(4)]
         self.pis = [sc.add_cylinder(f"{n}/leg_{i}/piston", radius=0.03, height=self.l_pis, color=PISTON)
                     for i in range(4)]
+        #: a leg out of its limits: why, beside it (hidden otherwise)
+        self.why = [sc.add_label(f"{n}/leg_{i}/why", "", visible=False, anchor="bottom-left",
+                                 font_screen_scale=0.75) for i in range(4)]
         self.blocks = [sc.add_box(f"{n}/block_{i}", color=BLOCK, dimensions=(0.16, 0.1, 0.08)) for i in range(4)]
         self.guides = [sc.add_cylinder(f"{n}/guide_{i}", radius=0.018, height=model.b_max, color=GUIDE)
                        for i in range(4)]
@@ -126,7 +129,7 @@ class ManipulatorView:
         self.d_sc = np.asarray(model.d_sc, float)
 
     def remove(self) -> None:
-        for h in [self.base, *self.axes, *self.cyl, *self.pis, *self.blocks, *self.guides, self.ps_sleeve,
+        for h in [self.base, *self.axes, *self.cyl, *self.pis, *self.why, *self.blocks, *self.guides, self.ps_sleeve,
                   self.ps_leg, self.platform, self.cabin, self.post]:
             try:
                 h.remove()
@@ -139,26 +142,41 @@ class ManipulatorView:
         self.model = model
         self._build(model)
 
-    def update(self, fr: Frame, bad_legs: Sequence[bool] = (False,) * 4) -> None:
-        """Place every body at frame ``fr``; legs in ``bad_legs`` (and unreachable ones) turn red."""
+    def update(self, fr: Frame, bad_legs: Sequence[bool] = (False,) * 4,
+               reasons: Sequence[str | None] = (None,) * 4) -> None:
+        """Place every body at frame ``fr``; legs in ``bad_legs`` (and unreachable ones) turn red. A leg with a
+        reason (out of its stroke or offset limits) is drawn as what is defined, its axis A_i → B_i in one
+        piece (a cylinder and piston of fixed lengths would float apart), with the reason beside it; a leg
+        whose B_i is undefined shows only its reason at A_i."""
         R = fr.R
         k_mp = R[:, 2]
         for i in range(4):
             A, B, f, r = fr.A[i], fr.B[i], fr.f[i], fr.r[i]
             ok = bool(np.all(np.isfinite(B)))
             red = bool(bad_legs[i]) or not ok
-            if ok:
+            why = reasons[i] if i < len(reasons) else None
+            whole = ok and why is not None  # out of limits: one piece A_i → B_i
+            if whole:
+                mid, length, wxyz = segment(A, B)
+                self.cyl[i].position, self.cyl[i].wxyz, self.cyl[i].height = mid, wxyz, length
+            elif ok:
                 mid, _, wxyz = segment(A, A + self.l_cyl * f)
-                self.cyl[i].position, self.cyl[i].wxyz = mid, wxyz
+                self.cyl[i].position, self.cyl[i].wxyz, self.cyl[i].height = mid, wxyz, self.l_cyl
                 mid, _, wxyz = segment(B - self.l_pis * f, B)
                 self.pis[i].position, self.pis[i].wxyz = mid, wxyz
+            if ok:
                 y = np.cross(k_mp, r)
                 self.blocks[i].position = B
                 self.blocks[i].wxyz = vtf.SO3.from_matrix(np.stack([r, y, k_mp], -1)).wxyz
-            for h in (self.cyl[i], self.pis[i], self.blocks[i]):
-                h.visible = ok
+            self.cyl[i].visible = self.blocks[i].visible = ok
+            self.pis[i].visible = ok and not whole
             self.cyl[i].color = RED if red else CYLINDER
             self.pis[i].color = RED_LIGHT if red else PISTON
+            label = why or (None if ok else f"leg {i + 1}: B_{i + 1} undefined (no solution)")
+            if label:
+                self.why[i].text = label
+                self.why[i].position = (A + B) / 2 if ok else A + np.array([0.0, 0.0, 0.15])
+            self.why[i].visible = bool(label)
             mid, _, wxyz = segment(fr.C, fr.C + self.model.b_max * r)
             self.guides[i].position, self.guides[i].wxyz = mid, wxyz
         mid, _, wxyz = segment(fr.C - self.l_pl * np.array([0, 0, 1.0]), fr.C)
@@ -169,6 +187,32 @@ class ManipulatorView:
         self.cabin.wxyz = wxyz
         mid, _, wxyz = segment(fr.C, fr.C + R @ np.array([0.0, 0.0, 0.4]))
         self.post.position, self.post.wxyz = mid, wxyz
+
+
+def nice_ticks(lo: float, hi: float, n: int = 4, log: bool = False) -> list[float]:
+    """Round tick values inside [lo, hi]: steps of 1, 2 or 5 × 10^k, about ``n`` of them; on a log axis
+    (``lo > 0``) the decades 10^k inside, or 1-2-5 within a decade when fewer than two fit."""
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+        return []
+    if log:
+        if lo <= 0:
+            return []
+        decades = [10.0 ** k for k in range(int(np.ceil(np.log10(lo) - 1e-9)), int(np.floor(np.log10(hi) + 1e-9)) + 1)]
+        if len(decades) >= 2:
+            step = max(1, int(np.ceil(len(decades) / n)))
+            return decades[::step]
+        out = [m * 10.0 ** k for k in range(int(np.floor(np.log10(lo))) - 1, int(np.ceil(np.log10(hi))) + 1)
+               for m in (1, 2, 5)]
+        out = [x for x in out if lo <= x <= hi]
+        if len(out) >= 2:
+            return out
+        return nice_ticks(lo, hi, n)  # a narrow range: linear ticks read better
+    raw = (hi - lo) / max(n, 1)
+    mag = 10.0 ** np.floor(np.log10(raw))
+    step = next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
+    first = np.ceil(lo / step - 1e-9) * step
+    vals = np.arange(first, hi + 1e-9 * step, step)
+    return [float(round(v / step) * step) for v in vals]
 
 
 def _sphere_mesh(subdiv: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -223,6 +267,10 @@ class FrontPlot3D:
         scene.add_label(f"{name}/ylabel", "Γ_pt ↑", position=o + [-0.05, 0, s], anchor="top-right")
         self.title = scene.add_label(f"{name}/title", "front (click a point)", position=o + [0, 0, s + 0.15],
                                      anchor="bottom-left")
+        #: the tick labels' texts, x (1/V_T) then y (Γ_pt), as last drawn (the browser test reads them)
+        self.tick_texts: list[str] = []
+        self._ticks: list = []
+        self._tick_marks = None
 
     def to_scene(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Scene positions of objective pairs (x = 1/V_T > 0, y = Γ_pt)."""
@@ -245,6 +293,7 @@ class FrontPlot3D:
             x1, y1 = allp.max(0)
             px, py = 0.05 * max(x1 - x0, 1e-9), 0.05 * max(y1 - y0, 1e-9)
             self._bounds = (x0 - px, x1 + px, y0 - py, y1 + py)
+        self._draw_ticks()
         if self.points is not None:
             self.points.remove()
             self.points = None
@@ -277,6 +326,41 @@ class FrontPlot3D:
                 batched_colors=colors, lod="off", opacity=0.8)
         if title:
             self.title.text = title
+
+    def _draw_ticks(self) -> None:
+        """Tick marks and values on both axes: 1/V_T (log scale) across, Γ_pt up."""
+        x0, x1, y0, y1 = self._bounds
+        xs, ys = nice_ticks(10 ** x0, 10 ** x1, log=True), nice_ticks(y0, y1)
+        for h in self._ticks:
+            h.remove()
+        self._ticks = []
+        o = FRONT_ORIGIN
+        segs, texts = [], []
+        if xs:
+            px = self.to_scene(np.asarray(xs), np.full(len(xs), y0))
+            for x, p in zip(xs, px):
+                at = np.array([p[0], o[1], o[2]])
+                segs.append([at, at - [0, 0, 0.04]])
+                texts.append(f"{x:.3g}")
+                self._ticks.append(self.scene.add_label(f"{self.name}/xtick_{len(self._ticks)}", texts[-1],
+                                                        position=at - [0, 0, 0.05], anchor="top-center",
+                                                        font_screen_scale=0.8))
+        if ys:
+            py = self.to_scene(np.full(len(ys), 10 ** x0), np.asarray(ys))
+            for y, p in zip(ys, py):
+                at = np.array([o[0], o[1], p[2]])
+                segs.append([at, at - [0.04, 0, 0]])
+                texts.append(f"{y:.3g}")
+                self._ticks.append(self.scene.add_label(f"{self.name}/ytick_{len(self._ticks)}", texts[-1],
+                                                        position=at - [0.05, 0, 0], anchor="center-right",
+                                                        font_screen_scale=0.8))
+        if self._tick_marks is not None:
+            self._tick_marks.remove()
+            self._tick_marks = None
+        if segs:
+            self._tick_marks = self.scene.add_line_segments(f"{self.name}/ticks", np.asarray(segs, np.float32),
+                                                            colors=(40, 40, 40), thickness=0.006)
+        self.tick_texts = texts
 
     def mark(self, key: str, point: dict | None, color: tuple[int, int, int]) -> None:
         """A highlight ring (bigger sphere) at a design's objectives; ``None`` hides it."""

@@ -19,6 +19,32 @@ def _sorted(points: list[dict]) -> list[dict]:
     return sorted(points, key=lambda p: (p["inv_volume"], p["gamma_pt"]))
 
 
+def label_positions(points: list[dict], near: float = 0.08) -> list[str]:
+    """Text positions of labelled markers so close neighbours' labels do not overlap: each point is compared
+    with the ones before it (distance in fractions of the plotted range); a point near an earlier one takes
+    the side opposite to it (left/right, and below/above)."""
+    if not points:
+        return []
+    xs = [p["inv_volume"] for p in points]
+    ys = [p["gamma_pt"] for p in points]
+    sx, sy = (max(xs) - min(xs)) or 1.0, (max(ys) - min(ys)) or 1.0
+    out: list[str] = []
+    for i, p in enumerate(points):
+        pos = "top center"
+        for j in range(i):
+            dx, dy = (xs[i] - xs[j]) / sx, (ys[i] - ys[j]) / sy
+            if abs(dx) < near and abs(dy) < near:
+                other = out[j]
+                vert = "bottom" if other.startswith("top") else "top"
+                side = "right" if (dx > 0 or (dx == 0 and not other.endswith("right"))) else "left"
+                pos = f"{vert} {side}"
+                if other == "top center":
+                    out[j] = f"top {'left' if side == 'right' else 'right'}"
+                break
+        out.append(pos)
+    return out
+
+
 def pareto_figure(front: list[dict], sweep_front: list[dict] | None, table_i: list[dict],
                   selected: dict | None, compare: dict | None, title: str = "") -> Any:
     """1/V_T vs Γ_pt: the job's front, the exact sweep front, Table I designs, selected and compared design."""
@@ -38,7 +64,7 @@ def pareto_figure(front: list[dict], sweep_front: list[dict] | None, table_i: li
     if tab:
         fig.add_trace(go.Scatter(x=[p["inv_volume"] for p in tab], y=[p["gamma_pt"] for p in tab],
                                  mode="markers+text", name="Table I", text=[p["label"] for p in tab],
-                                 textposition="top center", textfont=dict(size=9),
+                                 textposition=label_positions(tab), textfont=dict(size=9),
                                  marker=dict(symbol="diamond", size=10, color="#14a03c")))
     for p, name, color in ((selected, "selected", "#ffc800"), (compare, "compare", "#dc00c8")):
         if p and p.get("inv_volume") is not None and p.get("gamma_pt") is not None:

@@ -135,6 +135,23 @@ class Session:
         p.front.refresh()
         st.run(p.design.evaluate_selected)
 
+    def preview_design(self, a: float, alpha: float) -> None:
+        """A design slider moved to (a, α): select it and redraw the machine at the current pose now (its
+        numbers follow from the design panel's live evaluation; the plots refresh once the slider rests)."""
+        st, p = self.state, self.panels
+        model = model_for(a, alpha, st.preset, st.params())
+        with st.lock:
+            st.a, st.alpha, st.model = float(a), float(alpha), model
+            st.selected_eval = None
+            st.motion = None
+        p.motion.design_changing()
+        p.front.design_selected(st.a, st.alpha)
+        with st.view_lock, self.client.atomic():  # the new machine appears already at the pose
+            self.view.rebuild(model)
+            p.pose.draw(st.pose, None, model)
+        p.motion.design_changed()
+        p.pose.request(st.pose)
+
     def error(self, msg: str) -> None:
         """Show an error in the status line and as a notification."""
         if self.state.closed:
@@ -143,6 +160,17 @@ class Session:
         try:
             self.client.add_notification("Error", msg[:300], color="red", auto_close_seconds=6.0)
         except Exception:  # noqa: BLE001 - notifications are cosmetic (the status line has the message)
+            log.debug("%s: no notification shown", self.state.name, exc_info=True)
+
+    def notice(self, msg: str) -> None:
+        """Tell the user something they should know (not an error): the status line and a notification."""
+        if self.state.closed:
+            return
+        self.state.notices.append(msg)
+        self.md_status.content = f"**Note:** {msg}"
+        try:
+            self.client.add_notification("Note", msg[:300], color="yellow", auto_close_seconds=6.0)
+        except Exception:  # noqa: BLE001 - cosmetic, as for errors
             log.debug("%s: no notification shown", self.state.name, exc_info=True)
 
     def status(self, msg: str) -> None:

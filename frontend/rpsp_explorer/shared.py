@@ -45,13 +45,16 @@ class Shared:
             what = f"{spec.get('n_a')}x{spec.get('n_alpha')}"
         return f"{job['kind']} {what} [{job['id'][:8]}]".replace("  ", " ")
 
-    def register_job(self, job_id: str, spec: dict, status: str = "queued") -> None:
+    def register_job(self, job_id: str, spec: dict, status: str = "queued", owner: str | None = None) -> None:
+        """Remember a job; ``owner`` is the session (browser) that started it, if one of ours did."""
         with self.lock:
             if job_id not in self.jobs:
                 job = {"id": job_id, "kind": spec.get("kind"), "algorithm": spec.get("algorithm"), "spec": spec,
-                       "status": status, "order": time.time()}
+                       "status": status, "order": time.time(), "owner": owner}
                 job["label"] = self._label(job)
                 self.jobs[job_id] = job
+            elif owner is not None:
+                self.jobs[job_id]["owner"] = owner
 
     def mark_finished(self, job_id: str, status: dict) -> None:
         with self.lock:
@@ -87,6 +90,25 @@ class Shared:
         with self.lock:
             done = [j for j in self.jobs.values() if j["status"] == "succeeded" and j["kind"] in ("optimize", "sweep")]
         return sorted(done, key=lambda j: str(j["order"]))
+
+    def front_size(self, job_id: str) -> int:
+        """How many designs the job's front has (0 when its result cannot be read)."""
+        try:
+            res = self.result(job_id)
+        except ApiError:
+            return 0
+        return sum(1 for p in res.get("pareto") or [] if p.get("inv_volume") is not None)
+
+    def default_front_job(self, owner: str | None) -> dict | None:
+        """The job whose front a page shows by default: the newest succeeded job of ``owner`` (the page's own)
+        with a non-empty front, else the newest non-empty one of anyone; None when every front is empty."""
+        jobs = self.finished_jobs()[::-1]  # newest first
+        mine = [j for j in jobs if owner is not None and j.get("owner") == owner]
+        others = [j for j in jobs if j not in mine]
+        for j in mine + others:
+            if self.front_size(j["id"]) > 0:
+                return j
+        return None
 
     def job_info(self, job_id: str) -> dict:
         with self.lock:

@@ -66,6 +66,7 @@ class SessionState:
         # ---- motion ----
         self.motion: dict | None = None  # {t, q, frames, ik, dyn, model}
         self.timings: dict[str, Any] = {"pose_latency_s": []}
+        self.notices: list[str] = []  # what the page announced (typed values out of range, a moved pose)
         # ---- background work ----
         self.executor = ThreadPoolExecutor(max_workers=max_workers, thread_name_prefix=f"explorer-{name}")
         self._timers: list[tuple[float, int, Callable, tuple]] = []
@@ -147,3 +148,65 @@ class SessionState:
             self._timers.clear()
             self._timer_cv.notify_all()
         self.executor.shutdown(wait=False, cancel_futures=True)
+
+
+class Latest:
+    """The newest of a stream of values, worked on one at a time on a session's executor: :meth:`submit`
+    replaces the waiting value (never a queue of stale ones) and at most one ``work(value)`` runs at a time.
+    ``rest(value)`` runs once the stream has been quiet for ``rest_s`` seconds (on the session's timer);
+    ``seq`` counts submissions, so work can tell whether a newer value came meanwhile.
+
+    This is how a dragged slider talks to the API: every move is drawn, but only the newest value is sent,
+    as soon as the previous answer is in.
+    """
+
+    def __init__(self, state: SessionState, work: Callable[[Any, int], None],
+                 rest: Callable[[Any, int], None] | None = None, rest_s: float = 0.3):
+        self.state, self.work, self.rest, self.rest_s = state, work, rest, rest_s
+        self._lock = threading.Lock()
+        self._pending: tuple[Any, int] | None = None
+        self._busy = False
+        self.seq = 0
+        self._last: Any = None
+        self.in_flight_max = 0  # the most work calls seen running at once (1, by construction)
+        self._running = 0
+
+    def submit(self, value: Any) -> int:
+        """The newest value; returns its sequence number."""
+        with self._lock:
+            self.seq += 1
+            seq = self.seq
+            self._pending = (value, seq)
+            self._last = value
+            start = not self._busy
+            self._busy = True
+        if start and self.state.run(self._drain) is None:
+            with self._lock:
+                self._busy = False
+        if self.rest is not None:
+            self.state.after(self.rest_s, self._maybe_rest, seq)
+        return seq
+
+    def _drain(self) -> None:
+        while True:
+            with self._lock:
+                item, self._pending = self._pending, None
+                if item is None or self.state.closed:
+                    self._busy = False
+                    return
+                self._running += 1
+                self.in_flight_max = max(self.in_flight_max, self._running)
+            try:
+                self.work(*item)
+            except Exception as exc:  # noqa: BLE001 - shown; the next value is still worked on
+                self.state.fail(exc, getattr(self.work, "__qualname__", "work"))
+            finally:
+                with self._lock:
+                    self._running -= 1
+
+    def _maybe_rest(self, seq: int) -> None:
+        with self._lock:
+            if seq != self.seq:
+                return  # moved again since: that move's own timer decides
+            value = self._last
+        self.rest(value, seq)

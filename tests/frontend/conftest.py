@@ -37,8 +37,10 @@ def start_api(port: int, log_path: Path) -> subprocess.Popen:
                              "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
                             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     # the API answers /health once its kernels are compiled or loaded (warm start): up to ~100 s on a
-    # loaded machine with an empty numba cache, ~1 s with a warm one
-    deadline = time.time() + 180
+    # loaded machine with an empty numba cache, ~1 s with a warm one, and over 180 s at a load of 10 after
+    # the kernels' sources changed (RPSP_BROWSER_API_START_S overrides the wait)
+    wait_s = float(os.environ.get("RPSP_BROWSER_API_START_S", "480"))
+    deadline = time.time() + wait_s
     while time.time() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"the API exited ({proc.returncode}); see {log_path}")
@@ -49,7 +51,7 @@ def start_api(port: int, log_path: Path) -> subprocess.Popen:
             pass
         time.sleep(0.2)
     stop_api(proc)
-    raise RuntimeError(f"the API did not answer /health within 180 s; see {log_path}")
+    raise RuntimeError(f"the API did not answer /health within {wait_s:.0f} s; see {log_path}")
 
 
 def stop_api(proc: subprocess.Popen) -> None:

@@ -33,7 +33,7 @@ def canvas_box(page):
     """The bounding box of the largest canvas (the 3D view)."""
     best, area = None, 0.0
     for c in page.locator("canvas").all():
-        b = c.bounding_box()
+        b = c.bounding_box(timeout=90_000)  # a starved renderer on a loaded 2-core machine answers late
         if b and b["width"] * b["height"] > area:
             best, area = b, b["width"] * b["height"]
     return best
@@ -42,7 +42,7 @@ def canvas_box(page):
 def canvas_pixels(page) -> np.ndarray:
     box = canvas_box(page)
     png = page.screenshot(clip={"x": box["x"], "y": box["y"], "width": min(box["width"], 960),
-                                "height": box["height"]})
+                                "height": box["height"]}, timeout=90_000)
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
 
 
@@ -277,10 +277,20 @@ def test_infeasible_pose_turns_legs_red_and_names_the_constraint(page, explorer,
     if "INFEASIBLE" in pose_panel(page) or any(bad_legs(st.last_ik, st.model)):
         reset_pose(page)  # no red leg before
     red_before = red_pixels(canvas_pixels(page))
-    set_slider(page, 2.6)  # h = 2.6 m: every stroke beyond s_max (2.2 m)
+    s = session(explorer)
+    h_max = float(s.panels.pose.sl_h.max)  # the design's feasible h range + a margin
+    assert h_max < 2.6, "the h slider should span the design's h range, not 1-3 m"
+    # h = 2.6 m typed: beyond the slider, so announced and set to its top end, where every stroke is
+    # beyond s_max (2.2 m)
+    set_slider(page, 2.6)
+    page.get_by_text(re.compile(r"h \(m\) = 2\.6 is outside its range")).first.wait_for(timeout=15_000)
     page.get_by_text("INFEASIBLE").first.wait_for(timeout=15_000)
+    page.wait_for_function(POSE_AT, arg=f"{h_max:.3f}", timeout=15_000)
     text = pose_panel(page)
     assert "stroke_max" in text
+    # the red legs are drawn whole along A_i -> B_i, and the page says why
+    assert "Legs out of their limits" in text and "> s_max" in text
+    assert all(h.visible for h in s.view.why) and not any(h.visible for h in s.view.pis)
     time.sleep(0.8)
     img = canvas_pixels(page)
     page.screenshot(path=str(shots_dir / "03_infeasible.png"))
@@ -288,6 +298,7 @@ def test_infeasible_pose_turns_legs_red_and_names_the_constraint(page, explorer,
     assert red_after > red_before + 300, (red_before, red_after)
     assert all(bad_legs(st.last_ik, st.model))
     reset_pose(page)
+    assert not any(h.visible for h in s.view.why) and all(h.visible for h in s.view.pis)
 
 
 def test_job_started_from_the_page_reaches_100_percent(page, explorer, shots_dir):
@@ -399,6 +410,10 @@ def test_motion_loads_forces_and_plays(page, explorer, shots_dir):
     while time.time() < deadline and s.state.motion is None:
         time.sleep(0.1)
     assert s.state.motion is not None and len(s.state.motion["t"]) == 120
+    summary = markdown_text(page, "samples over")
+    # violations as time intervals ("stroke_min violated over 0.00–6.28 s"), not sample counts
+    assert re.search(r"violations: (none|\w+ violated over -?[\d.]+–-?[\d.]+)", summary), summary
+    assert "samples)" not in summary
     page.get_by_role("button", name="Play").click()
     time.sleep(1.5)
     page.get_by_role("button", name="Pause").click()
@@ -472,3 +487,135 @@ def test_a_closed_page_shuts_its_session_down(page, browser, explorer):
     assert not [t.name for t in threading.enumerate() if mine.match(t.name)]
     assert session(explorer) is first and not first.state.closed
     assert first.state.run(lambda: 1).result(timeout=10) == 1
+
+
+# ---- the explorer as a design instrument (issue 15) --------------------------------------------------------
+def design_numbers(page) -> tuple[str, str]:
+    """(the V_T cell, the resolution marker) of the Design tab's evaluation table, as the page shows them."""
+    got = page.evaluate("""() => {
+        const t = [...document.querySelectorAll('table')].find(t => t.innerText.includes('feasible pts')
+                                                                    && t.innerText.includes('V_T'));
+        if (!t) return null;
+        const td = t.querySelector('tbody td');
+        const m = /Selected design[^\\n]*\\((coarse…|coarse|standard|fine)\\)/.exec(document.body.innerText);
+        return [td ? td.innerText.trim() : '', m ? m[1] : ''];
+    }""")
+    return tuple(got) if got else ("", "")
+
+
+def test_dragging_the_a_slider_redraws_and_updates_the_numbers(page, explorer, api_url, shots_dir):
+    """Live design: dragging a redraws the machine on every move, V_T follows at coarse (one request at a
+    time, the newest value), and refines to standard once the slider rests, marked on the page."""
+    s = session(explorer)
+    st = s.state
+    drop_motion(s)
+    if (st.a, st.alpha) != (0.83, 0.46):
+        s.set_design(0.83, 0.46)
+    open_tab(page, "Design")
+    page.wait_for_function("() => document.body.innerText.includes('Selected design a = 0.8300')", timeout=60_000)
+    v0, _ = design_numbers(page)
+    assert v0, "no V_T on the page"
+    thumb = page.get_by_role("slider").first  # a (m): the Design tab's first slider
+    box = thumb.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    evals0 = len(st.timings.get("live_eval_s", []))
+    rebuilt = []
+    orig = s.view.rebuild
+    s.view.rebuild = lambda m: (rebuilt.append(m.a), orig(m))[1]
+    try:
+        page.mouse.move(x, y)
+        page.mouse.down()
+        t0 = time.perf_counter()
+        first_change = None
+        seen = {v0}
+        for k in range(1, 16):  # 15 moves of 3 px, ~25 ms apart
+            page.mouse.move(x + 3 * k, y)
+            time.sleep(0.025)
+            v, _ = design_numbers(page)
+            if v and v not in seen:
+                seen.add(v)
+                first_change = first_change or time.perf_counter() - t0
+        t_up = time.perf_counter()
+        page.mouse.up()
+    finally:
+        s.view.rebuild = orig
+    a_end = st.a
+    assert a_end > 0.83 and len(rebuilt) >= 3, (a_end, rebuilt)  # the machine was redrawn move after move
+    # V_T changes on the page (at coarse, marked "coarse…"), then refines to standard at rest
+    page.wait_for_function("v0 => { const t = [...document.querySelectorAll('table')].find(t => "
+                           "t.innerText.includes('feasible pts')); return t && t.querySelector('tbody td')"
+                           ".innerText.trim() !== v0; }", arg=v0, timeout=60_000)
+    first_change = first_change or time.perf_counter() - t0
+    page.wait_for_function("a => document.body.innerText.includes('Selected design a = ' + a) && "
+                           "document.body.innerText.includes('(standard)')", arg=f"{a_end:.4f}", timeout=90_000)
+    refined = time.perf_counter() - t_up
+    v_std, marker = design_numbers(page)
+    assert marker == "standard" and v_std != v0
+    n_evals = len(st.timings.get("live_eval_s", [])) - evals0
+    lat = st.timings.get("live_eval_s", [])[evals0:]
+    print(f"\n[measure] a slider dragged (15 moves in {t_up - t0:.2f} s) → first changed V_T on the page: "
+          f"{first_change * 1000:.0f} ms; {n_evals} coarse evaluations sent for {len(rebuilt)} redraws "
+          f"(API coarse round trip median {np.median(lat) * 1000 if lat else float('nan'):.0f} ms); "
+          f"slider released → standard numbers on the page: {refined * 1000:.0f} ms")
+    assert s.panels.design.live.in_flight_max == 1  # never two evaluations at once
+    assert 1 <= n_evals <= len(rebuilt)  # coalesced: at most one per move, usually far fewer
+    # the page's V_T is the API's at standard for the design the slider rests on
+    ev = httpx.post(f"{api_url}/api/v1/designs/evaluate", json={"design": st.design(), "resolution": "standard"},
+                    timeout=120).json()
+    assert float(v_std.split("±")[0]) == pytest.approx(ev["volume"], abs=6e-5)
+    if ev.get("volume_error") is not None:
+        assert "±" in v_std
+    page.screenshot(path=str(shots_dir / "09_live_design.png"))
+    s.set_design(0.83, 0.46)  # back to the design the other tests start from
+    page.wait_for_function("() => document.body.innerText.includes('Selected design a = 0.8300')", timeout=60_000)
+    assert page.console_errors == [], page.console_errors
+
+
+def test_first_look_ticks_labels_and_accessible_boxes(page, explorer, shots_dir):
+    """What a first look shows: the 3D front has tick values, Table I labels do not overlap, the Jobs tab shows
+    only the inputs the chosen job uses, and every number box has an accessible label."""
+    ensure_front(page, explorer, shots_dir)
+    s = session(explorer)
+    open_tab(page, "Design")
+    ticks = s.front3d.tick_texts
+    assert len(ticks) >= 4, ticks
+    for t in ticks[:2]:  # scene labels are HTML over the canvas
+        page.get_by_text(t, exact=True).first.wait_for(state="attached", timeout=15_000)
+    # Table I labels of the Pareto plot (SVG text): mogeo_1 and mopso_1 are nearly one point; no overlap
+    page.locator("svg text", has_text="mogeo_1").first.wait_for(timeout=60_000)
+    boxes = {}
+    for name in ("mogeo_1", "mopso_1", "mogeo_2", "mopso_2", "non_optimal"):
+        loc = page.locator("svg text", has_text=name)
+        if loc.count():
+            boxes[name] = loc.first.bounding_box()
+
+    def overlap(p, q):
+        return p["x"] < q["x"] + q["width"] and q["x"] < p["x"] + p["width"] and \
+            p["y"] < q["y"] + q["height"] and q["y"] < p["y"] + p["height"]
+    names = list(boxes)
+    clashes = [(m, n) for i, m in enumerate(names) for n in names[i + 1:] if overlap(boxes[m], boxes[n])]
+    assert len(boxes) >= 4 and clashes == [], (boxes, clashes)
+    # the Jobs tab: sweep inputs only for a sweep, optimiser inputs only for an optimiser
+    open_tab(page, "Jobs")
+    if s.panels.jobs.dd_algo.value == "sweep":
+        page.get_by_role("combobox", name="Algorithm").click()
+        page.get_by_role("option", name="mogeo", exact=True).click()
+    page.get_by_label("Population", exact=True).wait_for(timeout=15_000)
+    assert page.get_by_label("Sweep n_a", exact=True).count() == 0
+    assert page.get_by_label("custom n_h", exact=True).count() == 0
+    # every input box of every tab: a <label> or aria-label (the slider's own companion box excepted: viser
+    # renders none for it; reported, not fixable from Python)
+    unlabelled, slider_boxes = [], 0
+    for tab in ("Design", "Jobs", "Pose", "Motion", "Workspace", "Compare"):
+        open_tab(page, tab)
+        found = page.evaluate("""() => [...document.querySelectorAll('input:not([type=hidden])')]
+            .filter(i => i.offsetParent !== null && i.type !== 'checkbox' && !i.closest('[role=dialog]')
+                         && !i.value.startsWith('ws://'))
+            .map(i => ({label: (i.labels && i.labels.length ? i.labels[0].innerText : '') ||
+                               i.getAttribute('aria-label') || '',
+                        slider: !!i.closest('div').parentElement.querySelector('[role=slider]')}))""")
+        slider_boxes += sum(1 for f in found if f["slider"] and not f["label"])
+        unlabelled += [tab for f in found if not f["slider"] and not f["label"]]
+    print(f"\n[note] slider companion boxes without an accessible label (viser 1.1.1): {slider_boxes}")
+    assert unlabelled == [], unlabelled
+    open_tab(page, "Design")

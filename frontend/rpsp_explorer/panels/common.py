@@ -32,6 +32,22 @@ def fmt(x: Any, nd: int = 4) -> str:
     return f"{x:.{nd}f}" if abs(x) >= 1e-3 or x == 0 else f"{x:.3e}"
 
 
+def out_of_range(handle: Any) -> tuple[float, str] | None:
+    """(the nearest value in range, the sentence that says so) when a number box or slider holds a value
+    outside its [min, max] (typed: the browser clamps it only when the box loses focus), else None."""
+    v, lo, hi = handle.value, getattr(handle, "min", None), getattr(handle, "max", None)
+    if not isinstance(v, (int, float)) or not math.isfinite(v):
+        return None
+    if lo is not None and v < lo:
+        near = lo
+    elif hi is not None and v > hi:
+        near = hi
+    else:
+        return None
+    span = f"{fmt(lo, 3) if lo is not None else '−∞'} … {fmt(hi, 3) if hi is not None else '∞'}"
+    return near, f"{handle.label} = {v:g} is outside its range {span}: set to {near:g}"
+
+
 class Wiring(Protocol):
     """What a panel sees of its :class:`~rpsp_explorer.session.Session` (which imports the panels)."""
 
@@ -47,6 +63,8 @@ class Wiring(Protocol):
     def set_design(self, a: float, alpha: float, known: dict | None = None) -> None: ...
 
     def error(self, msg: str) -> None: ...
+
+    def notice(self, msg: str) -> None: ...
 
 
 class Panel:
@@ -65,6 +83,17 @@ class Panel:
         self._deferred: list[tuple[Any, str, Any, float]] = []
         with tab:
             self.build()
+        for h in list(vars(self).values()):
+            if isinstance(h, (viser.GuiNumberHandle, viser.GuiSliderHandle)):
+                h.on_update(self._range_guard)
+
+    def _range_guard(self, event) -> None:
+        """A typed value out of its box's range is announced, and the box shows the value used."""
+        h = event.target
+        hit = out_of_range(h)
+        if hit is not None and event.client is not None:
+            h.value = hit[0]
+            self.session.notice(hit[1])
 
     def build(self) -> None:  # pragma: no cover - every panel overrides it
         raise NotImplementedError

@@ -5,12 +5,25 @@
 from __future__ import annotations
 
 import math
+import time
 
 from rpsp.model import TABLE_I_DESIGNS
 
 from ..client import ApiError
-from ..state import log
-from .common import Panel, fmt
+from ..state import Latest, log
+from .common import Panel, fmt, out_of_range
+
+#: Resolution of the numbers while a design slider moves, and once it rests (``REST_S`` without a move).
+LIVE_RESOLUTION = "coarse"
+REST_RESOLUTION = "standard"
+REST_S = 0.3
+
+
+def pm(value, error, nd: int = 4) -> str:
+    """``value ± error`` (one σ) when the API gave an error estimate, else the value alone."""
+    if error is None or value is None:
+        return fmt(value, nd)
+    return f"{fmt(value, nd)} ± {fmt(error, 2 if abs(error) >= 1e-2 else nd)}"
 
 
 class DesignPanel(Panel):
@@ -19,8 +32,12 @@ class DesignPanel(Panel):
     def build(self) -> None:
         g, st = self.gui, self.state
         with g.add_folder("Design (a, α)", expand_by_default=True):
-            self.num_a = g.add_number("a (m)", st.a, min=0.45, max=1.5, step=0.01)
-            self.num_alpha = g.add_number("α (rad)", st.alpha, min=0.0, max=round(math.pi / 2, 4), step=0.01)
+            # live design: dragging redraws the machine on every move and evaluates at coarse (the newest
+            # value only, one request at a time); at rest the numbers refine to standard
+            self.sl_a = g.add_slider("a (m)", 0.45, 1.5, 0.005, st.a)
+            self.sl_alpha = g.add_slider("α (rad)", 0.0, round(math.pi / 2, 4), 0.005, st.alpha)
+            self.sl_a.on_update(self._on_slider)
+            self.sl_alpha.on_update(self._on_slider)
             self.dd_preset = g.add_dropdown("Preset", ["default", "paper"], initial_value="default")
             self.num_kci = g.add_number("KCI threshold", 0.05, min=0.0, max=1.0, step=0.01,
                                         hint="kci_min (eq. 96g); the preset's value unless changed")
@@ -28,6 +45,54 @@ class DesignPanel(Panel):
                                          initial_value="coarse")
             g.add_button("Apply design").on_click(lambda _: self.run(self.apply_inputs))
         self.md_design = g.add_markdown("")
+        self.live = Latest(st, self._live_work, self._live_rest, REST_S)
+        self._refined_seq = 0
+
+    # ---- live design (the a and α sliders) -------------------------------------------------------------
+    def _on_slider(self, event) -> None:
+        if event.client is None:  # set from Python (a design selected elsewhere)
+            return
+        a, alpha = (float(h[0]) if (h := out_of_range(s)) else float(s.value) for s in (self.sl_a, self.sl_alpha))
+        if (a, alpha) == (self.state.a, self.state.alpha):
+            return
+        self.session.preview_design(a, alpha)  # drawn now, at the current pose
+        self.live.submit((a, alpha))
+
+    def _live_work(self, design: tuple[float, float], seq: int) -> None:
+        """The newest dragged design at coarse; shown unless its refined numbers are already up."""
+        a, alpha = design
+        t0 = time.perf_counter()
+        ev = self.shared.evaluate(self.state.design(a, alpha), LIVE_RESOLUTION)
+        self.state.timings.setdefault("live_eval_s", []).append(time.perf_counter() - t0)
+        if seq <= self._refined_seq:
+            return  # the refined numbers of this or a later move are up (answers come in move order)
+        self.show_evaluation(ev, a, alpha, f"{LIVE_RESOLUTION}…")
+        self.session.panels.pose.set_h_range(ev.get("h_range"))
+        self._mark(ev, a, alpha, refresh=False)
+
+    def _live_rest(self, design: tuple[float, float], seq: int) -> None:
+        """The slider rests: the same design at standard (or fine when chosen), marked so."""
+        a, alpha = design
+        res = self.resolution if self.resolution == "fine" else REST_RESOLUTION
+        ev = self.shared.evaluate(self.state.design(a, alpha), res)
+        if seq != self.live.seq or (a, alpha) != (self.state.a, self.state.alpha):
+            return  # moved again meanwhile
+        self._refined_seq = seq
+        self.show_evaluation(ev, a, alpha, res)
+        self.session.panels.pose.set_h_range(ev.get("h_range"))
+        self._mark(ev, a, alpha, refresh=True)
+
+    def _mark(self, ev: dict, a: float, alpha: float, refresh: bool) -> None:
+        """The dragged design's objectives mark the fronts (the 3D mark only while it moves)."""
+        st = self.state
+        st.selected_eval = {"a": a, "alpha": alpha, "inv_volume": ev.get("inv_volume"),
+                            "gamma_pt": ev.get("gamma_pt")}
+        if refresh:
+            self.session.panels.front.refresh()
+        else:
+            from ..drawing import SELECTED
+            with self.client.atomic():
+                self.session.front3d.mark("selected", st.selected_eval, SELECTED)
 
     @property
     def resolution(self) -> str:
@@ -38,11 +103,11 @@ class DesignPanel(Panel):
         st = self.state
         st.preset = self.dd_preset.value
         st.kci_min = float(self.num_kci.value)
-        self.session.set_design(float(self.num_a.value), float(self.num_alpha.value))
+        self.session.set_design(float(self.sl_a.value), float(self.sl_alpha.value))
 
     def show_selected(self) -> None:
         """The inputs show the selected design."""
-        self.num_a.value, self.num_alpha.value = round(self.state.a, 4), round(self.state.alpha, 4)
+        self.sl_a.value, self.sl_alpha.value = round(self.state.a, 4), round(self.state.alpha, 4)
 
     def evaluate(self, a: float, alpha: float) -> dict:
         """The API's evaluation of (a, α) with the selected preset and KCI, at this panel's resolution."""
@@ -58,23 +123,33 @@ class DesignPanel(Panel):
         if st.selected_eval is None or force:
             st.selected_eval = {"a": a, "alpha": alpha, "inv_volume": ev.get("inv_volume"),
                                 "gamma_pt": ev.get("gamma_pt")}
-        self.show_evaluation(ev)
+        self.show_evaluation(ev, a, alpha, self.resolution)
         hr = ev.get("h_range")
         if hr and hr[0] is not None and hr[1] is not None:
             self.session.panels.workspace.num_ws_h.value = round((hr[0] + hr[1]) / 2, 3)
+            self.session.panels.pose.set_h_range(hr)
         self.session.panels.front.refresh()
 
-    def show_evaluation(self, ev: dict) -> None:
-        """The selected design's objectives, here and in the Workspace tab."""
+    def show_evaluation(self, ev: dict, a: float | None = None, alpha: float | None = None,
+                        label: str | None = None) -> None:
+        """Design (a, α)'s objectives (the selected design's by default), here and in the Workspace tab;
+        ``label`` names the resolution, e.g. ``coarse…`` while a slider moves, ``standard`` once refined.
+        V_T and Γ_pt carry ± one σ when the API estimates their error."""
         st = self.state
+        a = st.a if a is None else a
+        alpha = st.alpha if alpha is None else alpha
         hr = ev.get("h_range") or [None, None]
         empty = f" — **empty workspace**: {ev.get('empty_reason') or ''}" if ev.get("empty") else ""
+        sigma = " (± one σ, the API's error estimate)" if ev.get("volume_error") is not None else ""
         self.md_design.content = (
-            f"**Selected design** a = {st.a:.4f} m, α = {st.alpha:.4f} rad, preset `{st.preset}`{empty}\n\n"
+            f"**Selected design** a = {a:.4f} m, α = {alpha:.4f} rad, preset `{st.preset}`{empty} "
+            f"— **({label or self.resolution})**\n\n"
             f"| V_T (m·rad³) | 1/V_T | Γ_pt | h range (m) | KCI max | feasible pts |\n|---|---|---|---|---|---|\n"
-            f"| {fmt(ev.get('volume'))} | {fmt(ev.get('inv_volume'))} | {fmt(ev.get('gamma_pt'))} | "
+            f"| {pm(ev.get('volume'), ev.get('volume_error'))} | {fmt(ev.get('inv_volume'))} | "
+            f"{pm(ev.get('gamma_pt'), ev.get('gamma_pt_error'))} | "
             f"{fmt(hr[0], 3)} – {fmt(hr[1], 3)} | {fmt(ev.get('kci_max'))} | {fmt(ev.get('n_feasible'))} |\n\n"
-            f"_resolution {self.resolution}; {'cached' if ev.get('cached') else 'computed'} by the API_")
+            f"_resolution ({label or self.resolution}){sigma}; "
+            f"{'cached' if ev.get('cached') else 'computed'} by the API_")
         self.session.panels.workspace.md_ws.content = self.md_design.content
 
     def evaluate_table_i(self) -> None:

@@ -88,7 +88,8 @@ class FrontPanel(Panel):
 
     # ---- jobs and their fronts -------------------------------------------------------------------------
     def refresh_jobs(self, load: bool) -> None:
-        """List the finished jobs; show the latest when none (or ``load``), else the shown one if unloaded."""
+        """List the finished jobs; when none is shown (or ``load``) show the default one (``Shared.default_front_job``:
+        this page's newest non-empty front, else anyone's), else the shown one if unloaded."""
         self.shared.discover_jobs()
         jobs = self.shared.finished_jobs()
         labels = {NONE: ""}
@@ -98,7 +99,11 @@ class FrontPanel(Panel):
         cur = self.dd_job.value
         self.dd_job.options = list(labels)
         if jobs and (cur == NONE or cur not in labels or load):
-            self.dd_job.value = jobs[-1]["label"]  # the latest; on_update loads it
+            best = self.shared.default_front_job(self.state.name)  # the newest non-empty, this page's first
+            if best is not None and best["label"] != cur:
+                self.dd_job.value = best["label"]  # on_update loads it
+            elif best is not None and not self.state.front:
+                self.load_front(best["id"])
         elif cur in labels and cur != NONE and not self.state.front:
             self.load_front(labels[cur])
 

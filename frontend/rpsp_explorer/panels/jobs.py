@@ -42,6 +42,20 @@ class JobsPanel(Panel):
         self.btn_cancel.on_click(lambda _: self.run(self.cancel_job))
         self.progress = g.add_progress_bar(0.0, animated=False)
         self.md_job = g.add_markdown("No job started from this page.")
+        self.dd_algo.on_update(lambda _: self.show_relevant_inputs())
+        self.dd_job_res.on_update(lambda _: self.show_relevant_inputs())
+        self.show_relevant_inputs()
+
+    def show_relevant_inputs(self) -> None:
+        """Only the inputs the chosen job uses are shown: population, iterations and seed for an optimiser,
+        n_a × n_α for a sweep, n_h × n_φ for a custom resolution."""
+        sweep = self.dd_algo.value == "sweep"
+        for h in (self.num_pop, self.num_iter, self.num_seed):
+            h.visible = not sweep
+        for h in (self.num_na, self.num_nalpha):
+            h.visible = sweep
+        for h in (self.num_nh, self.num_nphi):
+            h.visible = self.dd_job_res.value == "custom"
 
     def job_spec(self) -> dict:
         """The ``POST /jobs`` body from the panel's inputs."""
@@ -67,7 +81,7 @@ class JobsPanel(Panel):
         spec = self.job_spec()
         created = self.api.submit_job(spec)
         job_id = created["id"]
-        self.shared.register_job(job_id, spec)
+        self.shared.register_job(job_id, spec, owner=self.state.name)
         self.job_id = job_id
         self.btn_cancel.disabled = False
         self.btn_run.disabled = True

@@ -12,7 +12,7 @@ import numpy as np
 from .. import plots
 from ..drawing import frames
 from .common import Panel, fmt
-from .pose import bad_legs
+from .pose import bad_legs, leg_reasons
 
 #: Seconds between two frames of the playback.
 FRAME_S = 0.05
@@ -33,6 +33,24 @@ def parse_csv(content: bytes) -> tuple[np.ndarray, np.ndarray]:
     if len(data) < 4:
         raise ValueError("the CSV needs at least 4 samples")
     return data[:, 0], data[:, 1:]
+
+
+def _t(x) -> str:
+    return "—" if x is None else f"{float(x):.2f}"
+
+
+def violation_summary(violations: dict | None) -> str:
+    """The motion's violated constraints and when, from the API's ``{name: [[t_from, t_to], ...]}`` (s):
+    ``"stroke_min violated over 0.00–6.28 s"``; ``"none"`` when nothing is violated."""
+    parts = []
+    for name, intervals in (violations or {}).items():
+        spans = [iv for iv in intervals or [] if iv and len(iv) == 2]
+        if not spans:
+            continue
+        when = ", ".join(f"{_t(t0)}–{_t(t1)}" for t0, t1 in spans[:6])
+        more = f" and {len(spans) - 6} more intervals" if len(spans) > 6 else ""
+        parts.append(f"{name} violated over {when} s{more}")
+    return "; ".join(parts) or "none"
 
 
 class MotionPanel(Panel):
@@ -108,12 +126,11 @@ class MotionPanel(Panel):
         if self.plot_force is not None:
             self._show_plots(dyn)
         sing = [x for x in dyn.get("singular_times", []) if x is not None]
-        viol = {k: len(v) for k, v in (dyn.get("violations") or {}).items() if v}
         self.md_motion_head = (
             f"{len(t)} samples over {t[0]:.2f}–{t[-1]:.2f} s; P_max = {fmt(dyn.get('power_max'), 1)} W, "
             f"P_min = {fmt(dyn.get('power_min'), 1)} W; singular instants: "
             f"{', '.join(f'{x:.3f}' for x in sing[:8]) or 'none'}; "
-            f"violations: {', '.join(f'{k} ({n} samples)' for k, n in viol.items()) or 'none'}")
+            f"violations: {violation_summary(dyn.get('violations'))}")
         self.sl_t.min, self.sl_t.max = float(t[0]), float(t[-1])
         self.sl_t.step = float((t[-1] - t[0]) / max(len(t) - 1, 1))
         self.sl_t.disabled = False
@@ -142,7 +159,7 @@ class MotionPanel(Panel):
             if view.model is not m["model"]:
                 return
             with self.client.atomic():
-                view.update(m["frames"][i], bad_legs(row, m["model"]))
+                view.update(m["frames"][i], bad_legs(row, m["model"]), leg_reasons(row, m["model"]))
         F = dyn["forces"][i]
         violated = ("" if row["feasible"] else
                     f" — <span style='color:#d00'>violated: {', '.join(row['violations'])}</span>")
