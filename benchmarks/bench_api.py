@@ -79,13 +79,17 @@ def start_api(env: dict, workers: int, log: Path) -> tuple[subprocess.Popen, str
                           "--no-access-log"], env=env, stdout=open(log, "wb"), stderr=subprocess.STDOUT,
                          start_new_session=True)
     url = f"http://127.0.0.1:{port}"
-    for _ in range(300):
+    deadline = time.monotonic() + 600  # the warm start compiles the kernels: ~20 s idle, minutes under load
+    while time.monotonic() < deadline and p.poll() is None:
         try:
             if httpx.get(url + "/health", timeout=1).status_code == 200:
                 return p, url
         except httpx.HTTPError:
             pass
-        time.sleep(0.1)
+        time.sleep(0.2)
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGTERM)
+        p.wait(20)
     raise RuntimeError(f"API did not start: {log.read_text()[-2000:]}")
 
 
@@ -122,6 +126,8 @@ async def load(url: str, path: str, body: dict, clients: int, duration: float) -
 
 def _ms(text: str) -> float:
     m = re.match(r"([\d.]+)(us|ms|s)", text)
+    if m is None:  # no response measured
+        return float("nan")
     v, unit = float(m.group(1)), m.group(2)
     return v / 1000 if unit == "us" else (v * 1000 if unit == "s" else v)
 
@@ -133,7 +139,7 @@ def wrk_load(url: str, path: str, body: dict, clients: int, duration: float, tmp
     script.write_text('wrk.method = "POST"\nwrk.body = %s\nwrk.headers["Content-Type"] = "application/json"\n'
                       % json.dumps(json.dumps(body)))
     proc = subprocess.run(["wrk", f"-t{min(2, clients)}", f"-c{clients}", f"-d{max(1, int(round(duration)))}s",
-                           "--latency", "-s", str(script), url + path], capture_output=True, text=True,
+                           "--latency", "--timeout", "30s", "-s", str(script), url + path], capture_output=True, text=True,
                           timeout=duration + 60)
     out = proc.stdout
     found = re.search(r"(\d+) requests in", out)
@@ -163,6 +169,8 @@ def bench_mode(mode: str, args, tmp: Path) -> list[tuple]:
             assert httpx.post(url + "/api/v1/dynamics/inverse", json=DYNAMICS, timeout=60).status_code == 200
         for name, path, body in OPERATIONS:
             for clients in args.clients:
+                if "dynamics" in name and clients > 1:
+                    continue  # ~50 ms of computation each: 64 clients would queue for seconds
                 if args.load == "wrk":
                     r = wrk_load(url, path, body, clients, args.duration, tmp)
                 else:
