@@ -111,12 +111,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             print(f"rpsp API: warming up ({settings.processes} + {settings.processes} pool processes) ...",
                   file=sys.stderr, flush=True)
             print(f"rpsp API: {await run_in_threadpool(services.warm_up)}", file=sys.stderr, flush=True)
-            # Out of the collector's sight, the ~190,000 objects of the loaded libraries (numpy, scipy, numba,
-            # pydantic, the compiled kernels): a full collection walked them all, 40 ms on a quiet core, and
-            # the requests' short-lived containers set one off every few hundred requests (the 1-client p99
-            # of 58-77 ms of /kinematics/inverse). Frozen, a full collection walks only what came later.
+            # Out of the collector's sight, the ~180,000 objects of the loaded libraries (numpy, scipy, numba,
+            # pydantic, the compiled kernels): a full collection walked them all (42 ms for the freshly built
+            # app on an idle machine, 88-241 ms under load), and FastAPI's lists for a 100-pose request set
+            # one off every ~700 requests (the one-client p99 of /kinematics/inverse, docs/service.md).
+            # Frozen, a full collection walks only the objects made since.
             gc.collect()
             gc.freeze()
+            print(f"rpsp API: {gc.get_freeze_count()} objects frozen out of the garbage collector's sight",
+                  file=sys.stderr, flush=True)
         services.start_watchdog()  # Redis mode: re-sends the missing tasks of jobs that stopped moving
         yield
         services.close()

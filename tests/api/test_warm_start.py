@@ -83,6 +83,7 @@ def _time_to_first_progress(url: str, seed: int) -> float:
 def test_first_requests_cost_what_later_ones_do(api):
     url, log = api
     assert "pool processes ready in" in log.read_text()  # said on the console, with the duration
+    assert "objects frozen out of the garbage collector's sight" in log.read_text()  # gc.freeze after warming
     first = _timed_evaluate(url, 0.91, 0.52)
     later = min(_timed_evaluate(url, 0.93, 0.50), _timed_evaluate(url, 0.95, 0.48))
     print(f"first uncached evaluate {first * 1e3:.0f} ms, later uncached {later * 1e3:.0f} ms")
