@@ -52,3 +52,21 @@ def test_array_fast_path_equals_the_element_wise_walk():
         flat_got = np.ravel(np.array(got, dtype=object)).tolist() if isinstance(got, list) else [got]
         flat_want = np.ravel(np.array(want, dtype=object)).tolist() if isinstance(want, list) else [want]
         assert [type(v) for v in flat_got] == [type(v) for v in flat_want]
+
+
+def test_dumps_is_the_json_of_finite_and_round_trips_every_double():
+    from rpsp_services.jsonable import dumps
+
+    rng = np.random.default_rng(3)
+    doubles = np.concatenate([rng.normal(size=500) * 10.0 ** rng.integers(-300, 300, 500),
+                              [5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, -0.0, 0.1, 1 / 3]])
+    gaps = rng.normal(size=(6, 4))
+    gaps[1, 2], gaps[4, 0], gaps[5, 3] = np.nan, np.inf, -np.inf
+    x = {"d": doubles, "g": gaps, "b": np.array([True, False]), "i": np.arange(3), "f32": np.float32([0.1, np.nan]),
+         "strided": gaps[:, ::2], "scalar": np.float64(np.nan), "zero_d": np.array(1.5), "empty": np.zeros((0, 4)),
+         3: [np.int64(7), np.bool_(True), float("inf")], "s": "text", "none": None}
+    out = json.loads(dumps(x))
+    assert out == finite(x)
+    assert [float(v) for v in out["d"]] == doubles.tolist()  # the same doubles, bit for bit (-0.0 included)
+    assert math.copysign(1.0, out["d"][-3]) == -1.0
+    assert out["f32"] == [float(np.float32(0.1)), None]  # as float(np.float32(0.1)), not orjson's float32 form
