@@ -109,10 +109,18 @@ def test_readme_flow_matches_the_committed_document(api):
         assert _finish(api, created)["status"] == "succeeded"
         results[spec["kind"] + spec.get("algorithm", "")] = api.call("get", "/api/v1/jobs/{job_id}/result",
                                                                     created["result_url"])
+        results[spec["kind"] + spec.get("algorithm", "") + "_url"] = created["result_url"]
     assert results["optimizemogeo"]["algorithm"] == "mogeo" and results["optimizemogeo"]["history"]
     assert len(results["sweep"]["grid"]) == 9 and results["sweep"]["n_a"] == 3
     assert results["sweep"]["hv_ref"] == [200.0, 20.0]
     assert len(results["evaluate_batch"]["results"]) == 2
+    sweep_url = results["sweep_url"]
+    page = api.call("get", "/api/v1/jobs/{job_id}/rows", sweep_url.replace("/result", "/rows"),
+                    params={"offset": 4, "limit": 3, "format": "columns"})
+    assert page["total"] == 9 and page["next_offset"] == 7
+    assert page["columns"]["a"] == [r["a"] for r in results["sweep"]["grid"][4:7]]
+    summary = api.call("get", "/api/v1/jobs/{job_id}/result", sweep_url, params={"rows": "false"})
+    assert summary["grid"] is None and summary["rows"]["total"] == 9
     api.call("get", "/api/v1/jobs", params={"limit": 20})
 
     # cancel a running job; the errors a client meets
