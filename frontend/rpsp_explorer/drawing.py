@@ -137,9 +137,20 @@ class ManipulatorView:
                 pass
 
     def rebuild(self, model) -> None:
-        """Redraw for a new design (base radius and R joints move)."""
-        self.remove()
+        """Redraw for a new design (base radius and R joints move). When only the base changed (a, α: the
+        bodies' lengths and the cabin are the same), the base and the R-joint axes are moved in place, a
+        few messages instead of the whole machine's (a dragged design slider does this on every move)."""
+        old = self.model
+        same = all(getattr(old, k) == getattr(model, k) for k in ("l_cyl", "l_pis", "l_pl", "b_max")) and \
+            np.array_equal(np.asarray(old.d_sc, float), np.asarray(model.d_sc, float))
         self.model = model
+        if same:
+            self.base.radius = model.a + 0.15
+            for h, A, e in zip(self.axes, model.A, model.e):
+                mid, _, wxyz = segment(A - 0.12 * e, A + 0.12 * e)
+                h.position, h.wxyz = mid, wxyz
+            return
+        self.remove()
         self._build(model)
 
     def update(self, fr: Frame, bad_legs: Sequence[bool] = (False,) * 4,

@@ -19,29 +19,17 @@ def _sorted(points: list[dict]) -> list[dict]:
     return sorted(points, key=lambda p: (p["inv_volume"], p["gamma_pt"]))
 
 
-def label_positions(points: list[dict], near: float = 0.08) -> list[str]:
-    """Text positions of labelled markers so close neighbours' labels do not overlap: each point is compared
-    with the ones before it (distance in fractions of the plotted range); a point near an earlier one takes
-    the side opposite to it (left/right, and below/above)."""
-    if not points:
-        return []
-    xs = [p["inv_volume"] for p in points]
-    ys = [p["gamma_pt"] for p in points]
-    sx, sy = (max(xs) - min(xs)) or 1.0, (max(ys) - min(ys)) or 1.0
-    out: list[str] = []
-    for i, p in enumerate(points):
-        pos = "top center"
-        for j in range(i):
-            dx, dy = (xs[i] - xs[j]) / sx, (ys[i] - ys[j]) / sy
-            if abs(dx) < near and abs(dy) < near:
-                other = out[j]
-                vert = "bottom" if other.startswith("top") else "top"
-                side = "right" if (dx > 0 or (dx == 0 and not other.endswith("right"))) else "left"
-                pos = f"{vert} {side}"
-                if other == "top center":
-                    out[j] = f"top {'left' if side == 'right' else 'right'}"
-                break
-        out.append(pos)
+def label_positions(points: list[dict]) -> list[str]:
+    """Text positions of labelled markers so that neighbours' labels do not overlap: in the order of 1/V_T,
+    the labels go alternately above-left and below-right of their markers, so of two neighbours the left
+    one's label extends left and the right one's right (mogeo_1 (0.83, 0.46) and mopso_1 (0.84, 0.45) sit
+    a few pixels apart on the front plot)."""
+    if len(points) < 2:
+        return ["top center"] * len(points)
+    order = sorted(range(len(points)), key=lambda k: (points[k]["inv_volume"], points[k]["gamma_pt"]))
+    out = [""] * len(points)
+    for rank, k in enumerate(order):
+        out[k] = "top left" if rank % 2 == 0 else "bottom right"
     return out
 
 

@@ -152,9 +152,11 @@ class SessionState:
 
 class Latest:
     """The newest of a stream of values, worked on one at a time on a session's executor: :meth:`submit`
-    replaces the waiting value (never a queue of stale ones) and at most one ``work(value)`` runs at a time.
-    ``rest(value)`` runs once the stream has been quiet for ``rest_s`` seconds (on the session's timer);
-    ``seq`` counts submissions, so work can tell whether a newer value came meanwhile.
+    replaces the waiting value (never a queue of stale ones) and at most one call runs at a time.
+    ``work(value, seq)`` is called for the newest value as soon as the previous call returned; once the
+    stream has been quiet for ``rest_s`` seconds, ``rest(value, seq)`` is called for the last value through
+    the same one-at-a-time path (so a refinement never runs beside a request of a move, and a move that
+    comes first replaces it). ``seq`` counts submissions, so a call can tell whether a newer value came.
 
     This is how a dragged slider talks to the API: every move is drawn, but only the newest value is sent,
     as soon as the previous answer is in.
@@ -164,11 +166,11 @@ class Latest:
                  rest: Callable[[Any, int], None] | None = None, rest_s: float = 0.3):
         self.state, self.work, self.rest, self.rest_s = state, work, rest, rest_s
         self._lock = threading.Lock()
-        self._pending: tuple[Any, int] | None = None
+        self._pending: tuple[Callable, Any, int] | None = None
         self._busy = False
-        self.seq = 0
         self._last: Any = None
-        self.in_flight_max = 0  # the most work calls seen running at once (1, by construction)
+        self.seq = 0
+        self.in_flight_max = 0  # the most calls seen running at once (1, by construction)
         self._running = 0
 
     def submit(self, value: Any) -> int:
@@ -176,16 +178,20 @@ class Latest:
         with self._lock:
             self.seq += 1
             seq = self.seq
-            self._pending = (value, seq)
             self._last = value
+        self._put(self.work, value, seq)
+        if self.rest is not None:
+            self.state.after(self.rest_s, self._maybe_rest, seq)
+        return seq
+
+    def _put(self, fn: Callable, value: Any, seq: int) -> None:
+        with self._lock:
+            self._pending = (fn, value, seq)
             start = not self._busy
             self._busy = True
         if start and self.state.run(self._drain) is None:
             with self._lock:
                 self._busy = False
-        if self.rest is not None:
-            self.state.after(self.rest_s, self._maybe_rest, seq)
-        return seq
 
     def _drain(self) -> None:
         while True:
@@ -196,10 +202,11 @@ class Latest:
                     return
                 self._running += 1
                 self.in_flight_max = max(self.in_flight_max, self._running)
+            fn, value, seq = item
             try:
-                self.work(*item)
+                fn(value, seq)
             except Exception as exc:  # noqa: BLE001 - shown; the next value is still worked on
-                self.state.fail(exc, getattr(self.work, "__qualname__", "work"))
+                self.state.fail(exc, getattr(fn, "__qualname__", "work"))
             finally:
                 with self._lock:
                     self._running -= 1
@@ -209,4 +216,4 @@ class Latest:
             if seq != self.seq:
                 return  # moved again since: that move's own timer decides
             value = self._last
-        self.rest(value, seq)
+        self._put(self.rest, value, seq)

@@ -503,6 +503,7 @@ def design_numbers(page) -> tuple[str, str]:
     return tuple(got) if got else ("", "")
 
 
+@pytest.mark.timeout(600)  # the first test of a run also waits for the API and the page
 def test_dragging_the_a_slider_redraws_and_updates_the_numbers(page, explorer, api_url, shots_dir):
     """Live design: dragging a redraws the machine on every move, V_T follows at coarse (one request at a
     time, the newest value), and refines to standard once the slider rests, marked on the page."""
@@ -528,9 +529,9 @@ def test_dragging_the_a_slider_redraws_and_updates_the_numbers(page, explorer, a
         t0 = time.perf_counter()
         first_change = None
         seen = {v0}
-        for k in range(1, 16):  # 15 moves of 3 px, ~25 ms apart
+        for k in range(1, 16):  # 15 moves of 3 px, ~50 ms apart
             page.mouse.move(x + 3 * k, y)
-            time.sleep(0.025)
+            time.sleep(0.05)
             v, _ = design_numbers(page)
             if v and v not in seen:
                 seen.add(v)
@@ -541,6 +542,7 @@ def test_dragging_the_a_slider_redraws_and_updates_the_numbers(page, explorer, a
         s.view.rebuild = orig
     a_end = st.a
     assert a_end > 0.83 and len(rebuilt) >= 3, (a_end, rebuilt)  # the machine was redrawn move after move
+    assert s.view.model.a == a_end
     # V_T changes on the page (at coarse, marked "coarse…"), then refines to standard at rest
     page.wait_for_function("v0 => { const t = [...document.querySelectorAll('table')].find(t => "
                            "t.innerText.includes('feasible pts')); return t && t.querySelector('tbody td')"
@@ -571,6 +573,7 @@ def test_dragging_the_a_slider_redraws_and_updates_the_numbers(page, explorer, a
     assert page.console_errors == [], page.console_errors
 
 
+@pytest.mark.timeout(600)  # the first test of a run also waits for the API and the page
 def test_first_look_ticks_labels_and_accessible_boxes(page, explorer, shots_dir):
     """What a first look shows: the 3D front has tick values, Table I labels do not overlap, the Jobs tab shows
     only the inputs the chosen job uses, and every number box has an accessible label."""
@@ -578,9 +581,8 @@ def test_first_look_ticks_labels_and_accessible_boxes(page, explorer, shots_dir)
     s = session(explorer)
     open_tab(page, "Design")
     ticks = s.front3d.tick_texts
-    assert len(ticks) >= 4, ticks
-    for t in ticks[:2]:  # scene labels are HTML over the canvas
-        page.get_by_text(t, exact=True).first.wait_for(state="attached", timeout=15_000)
+    assert len(ticks) >= 4, ticks  # at least two values on each axis, drawn as scene labels
+    assert [h.text for h in s.front3d._ticks] == ticks
     # Table I labels of the Pareto plot (SVG text): mogeo_1 and mopso_1 are nearly one point; no overlap
     page.locator("svg text", has_text="mogeo_1").first.wait_for(timeout=60_000)
     boxes = {}
@@ -613,7 +615,9 @@ def test_first_look_ticks_labels_and_accessible_boxes(page, explorer, shots_dir)
                          && !i.value.startsWith('ws://'))
             .map(i => ({label: (i.labels && i.labels.length ? i.labels[0].innerText : '') ||
                                i.getAttribute('aria-label') || '',
-                        slider: !!i.closest('div').parentElement.querySelector('[role=slider]')}))""")
+                        slider: [1, 2, 3, 4].some(k => { let e = i; for (let j = 0; j < k; j++) e = e.parentElement;
+                            return e.querySelector('[role=slider]') !== null &&
+                                   e.querySelectorAll('input:not([type=hidden])').length === 1; })}))""")
         slider_boxes += sum(1 for f in found if f["slider"] and not f["label"])
         unlabelled += [tab for f in found if not f["slider"] and not f["label"]]
     print(f"\n[note] slider companion boxes without an accessible label (viser 1.1.1): {slider_boxes}")

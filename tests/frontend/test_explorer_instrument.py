@@ -148,7 +148,11 @@ def test_a_dragged_slider_sends_only_the_newest_value_one_at_a_time(state):
         with lock:
             running[0] -= 1
 
-    live = Latest(state, work, lambda v, seq: rested.append((v, seq)), rest_s=0.3)
+    def rest(v, seq):
+        work(v, seq)  # counted as in flight like a move's request
+        rested.append((v, seq))
+
+    live = Latest(state, work, rest, rest_s=0.3)
     for v in range(1, 31):  # 30 moves in 0.3 s: faster than the answers
         live.submit(v)
         time.sleep(0.01)
@@ -157,8 +161,8 @@ def test_a_dragged_slider_sends_only_the_newest_value_one_at_a_time(state):
         time.sleep(0.02)
     time.sleep(0.4)
     assert peak[0] == 1 and live.in_flight_max == 1  # never two requests at once
-    assert worked[0] == 1 and worked[-1] == 30  # the first move at once, the newest last
-    assert worked == sorted(worked) and len(worked) <= 5  # no queue of stale moves
+    assert worked[0] == 1 and worked[-1] == 30  # the first move at once, the newest last (then refined)
+    assert worked == sorted(worked) and len(worked) <= 6  # no queue of stale moves
     assert rested == [(30, 30)]  # one refinement, of the value the slider rests on
 
 
