@@ -11,16 +11,19 @@ from rpsp_services.errors import InvalidInput
 
 def test_design_key_is_the_cores_key():
     d = {"a": 0.83, "alpha": 0.46, "params": {"kci_min": 0.1}}
-    core = design_cache_key(make_model(0.83, 0.46, params={"kci_min": 0.1}), resolve_resolution("coarse"), 1.0,
-                            "twist")
+    core = design_cache_key(make_model(0.83, 0.46, params={"kci_min": 0.1}), "coarse", 1.0, "twist")
     assert keys.design_key(d, "coarse", ("body",)) == core
-    assert keys.cache_key(make_model(0.83, 0.46, params={"kci_min": 0.1}), resolve_resolution("coarse")) == core
+    assert keys.cache_key(make_model(0.83, 0.46, params={"kci_min": 0.1}), "coarse") == core
+    grid = design_cache_key(make_model(0.83, 0.46, params={"kci_min": 0.1}), resolve_resolution("coarse"), 1.0,
+                            "twist")  # the preset's grid given explicitly: never refined, its own key
+    assert keys.design_key(d, {"n_h": 12, "n_phi": 16}, ("body",)) == grid != core
 
 
 def test_design_key_separates_what_changes_a_number_only():
     base = keys.design_key({"a": 0.83, "alpha": 0.46}, "coarse", ("body",))
     assert keys.design_key({"a": 0.83, "alpha": 0.46, "preset": "default", "params": {}}, "coarse", ()) == base
-    assert keys.design_key({"a": 0.83, "alpha": 0.46}, {"n_h": 12, "n_phi": 16}, ()) == base  # coarse = 12x16
+    # coarse is 12x16 refined to its tolerance where needed; 12x16 given explicitly is never refined
+    assert keys.design_key({"a": 0.83, "alpha": 0.46}, {"n_h": 12, "n_phi": 16}, ()) != base
     assert keys.design_key({"a": 0.83 + 1e-15, "alpha": 0.46}, "coarse", ()) != base
     assert keys.design_key({"a": 0.83, "alpha": 0.46, "preset": "paper"}, "coarse", ()) != base
     assert keys.design_key({"a": 0.83, "alpha": 0.46}, "standard", ()) != base
