@@ -517,7 +517,7 @@ class RedisJobStore:
 
     def result(self, job_id: str) -> dict:
         summary = self.result_summary(job_id)
-        if not summary.get("rows"):
+        if result_pages.meta(summary) is None:
             return summary  # no rows, or a result stored whole before results were paged
         with redis_errors("job store"):
             pages = self.r.lrange(self._k(job_id, "rows"), 0, -1)

@@ -35,13 +35,20 @@ def split(result: dict) -> tuple[dict, list[str]]:
     return summary, [_dumps(rows[i:i + PAGE_ROWS]) for i in range(0, len(rows), PAGE_ROWS)]
 
 
+def meta(summary: dict) -> dict | None:
+    """The summary's ``rows`` record (key, total, page_size), or None for a result without paged rows (an
+    optimize result, or one stored whole before results were paged, whatever its own fields are)."""
+    m = summary.get("rows")
+    return m if isinstance(m, dict) and m.get("key") in ROW_KEYS and "total" in m and "page_size" in m else None
+
+
 def join(summary: dict, pages: Iterable[str | bytes]) -> dict:
     """The whole result again (today's shape: the rows under their key; ``rows`` kept as the summary says)."""
-    meta = summary.get("rows")
-    if not meta:
+    meta_ = meta(summary)
+    if meta_ is None:
         return dict(summary)
     out = dict(summary)
-    out[meta["key"]] = [r for p in pages for r in json.loads(p)]
+    out[meta_["key"]] = [r for p in pages for r in json.loads(p)]
     return out
 
 

@@ -72,7 +72,7 @@ CASES = [
     (["optimize", "--population", "100", "--iterations", "1000"], "--population x (--iterations + 1)",
      "max_evaluations = 50000"),
     (["optimize", "--seed", "-1"], "--seed", "greater than or equal to 0"),
-    (["optimize", "--algorithm", "nope"], "--algorithm", "'mogeo', 'mopso' or 'nsga2'"),
+    (["optimize", "--algorithm", "nope"], "--algorithm", "'mogeo', 'mopso', 'nsga2' or 'nsga3'"),
     (["optimize", "--resolution", "0x4"], "--resolution", "n_h"),
     (["optimize", "--a-bounds", "1.0", "0.5"], "--a-bounds", "lo < hi"),
     (["optimize", "--a-bounds", "0.1", "0.5"], "--a-bounds", "[0.45, 1.5]"),

@@ -85,3 +85,11 @@ def test_redis_store_reads_a_result_stored_whole(redis_server):
     old = _result(5)
     store.r.set(store._k(rec["id"], "result"), json.dumps(old))
     assert store.result(rec["id"]) == old == store.result_summary(rec["id"])
+
+
+def test_a_result_with_its_own_rows_field_is_not_paged(store):
+    """Only a ``rows`` record the pages wrote is read as one: a result field of that name stays as it is."""
+    rec = store.create("sweep", {"kind": "sweep"})
+    res = {"rows": [{"a": 0.8}, {"a": 0.9}], "note": "x"}
+    store.finish(rec["id"], SUCCEEDED, "done", result=res)
+    assert store.result(rec["id"]) == res == store.result_summary(rec["id"])

@@ -107,7 +107,7 @@ def get_result(job_id: str, services: ServicesDep,
     """The Pareto front (and, for a sweep, every design's objectives) of a finished job. Past 2,000 rows the
     response is streamed page by page, so a 40,000-design sweep never sits whole in the API's memory."""
     summary = services.store.result_summary(job_id)
-    meta = summary.get("rows")
+    meta = result_pages.meta(summary)
     if not meta or not rows:
         return summary
     if int(meta["total"]) <= STREAM_ROWS:
@@ -132,7 +132,7 @@ def get_rows(job_id: str, services: ServicesDep,
     """A window of a finished sweep's grid or evaluate_batch's results, in the result's order; follow
     ``next_offset`` to read them all, one page in memory at a time."""
     summary = services.store.result_summary(job_id)
-    meta = summary.get("rows")
+    meta = result_pages.meta(summary)
     if meta:
         key, total = meta["key"], int(meta["total"])
         window = result_pages.rows_window(meta, offset, limit,
