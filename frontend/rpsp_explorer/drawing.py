@@ -274,7 +274,8 @@ class FrontPlot3D:
         o, s = FRONT_ORIGIN, FRONT_SIZE
         axes = np.array([[o, o + [s, 0, 0]], [o, o + [0, 0, s]]])
         scene.add_line_segments(f"{name}/axes", axes, colors=(40, 40, 40), thickness=0.01)
-        scene.add_label(f"{name}/xlabel", "log 1/V_T →", position=o + [s, 0, -0.08], anchor="top-right")
+        # the axis name below the tick values (1/V_T's values on a log scale)
+        scene.add_label(f"{name}/xlabel", "1/V_T (log) →", position=o + [s, 0, -0.2], anchor="top-right")
         scene.add_label(f"{name}/ylabel", "Γ_pt ↑", position=o + [-0.05, 0, s], anchor="top-right")
         self.title = scene.add_label(f"{name}/title", "front (click a point)", position=o + [0, 0, s + 0.15],
                                      anchor="bottom-left")

@@ -10,7 +10,6 @@ import time
 from types import SimpleNamespace
 
 import pytest
-
 from rpsp.model import make_model
 from rpsp_explorer.client import ApiError
 from rpsp_explorer.drawing import nice_ticks
