@@ -61,6 +61,12 @@ def pareto_figure(front: list[dict], sweep_front: list[dict] | None, table_i: li
                                                  line=dict(color="#333", width=1))))
     fig.update_layout(title=dict(text=title or "Pareto front", font=dict(size=12)),
                       xaxis_title="1/V_T (1/(m·rad³))", yaxis_title="Γ_pt", **_LAYOUT)
+    xs = [x for tr in fig.data for x in (tr.x or ()) if x is not None]
+    ys = [y for tr in fig.data for y in (tr.y or ()) if y is not None]
+    if xs and ys:  # room for the labels of the outermost markers (plotly fits the markers, not their text)
+        dx, dy = (max(xs) - min(xs)) or abs(max(xs)) or 1.0, (max(ys) - min(ys)) or abs(max(ys)) or 1.0
+        fig.update_xaxes(range=[min(xs) - 0.15 * dx, max(xs) + 0.15 * dx])
+        fig.update_yaxes(range=[min(ys) - 0.1 * dy, max(ys) + 0.12 * dy])
     return fig
 
 

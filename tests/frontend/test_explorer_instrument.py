@@ -122,7 +122,9 @@ def test_a_red_leg_says_why():
 
 def test_an_evaluation_with_an_error_estimate_shows_plus_minus():
     assert pm(0.123456, 0.00321) == "0.1235 ± 0.0032"
-    assert pm(12.5, 0.25) == "12.5000 ± 0.25"
+    assert pm(12.5, 0.25) == "12.50 ± 0.25"
+    assert pm(0.022946696858, 3.1566e-05) == "0.022947 ± 0.000032"  # V_T of (0.83, 0.46) at standard
+    assert pm(4.708079, 0.0069327) == "4.7081 ± 0.0069"
     assert pm(0.5, None) == "0.5000" and pm(None, 0.1) == "—"
 
 
@@ -199,3 +201,16 @@ def test_a_failing_request_does_not_stop_the_next(state):
     while time.time() < deadline and not done:
         time.sleep(0.02)
     assert done == [2] and reports == ["POST /api/v1/designs/evaluate: HTTP 503: busy"]
+
+
+def test_the_pareto_plot_leaves_room_for_the_outer_labels():
+    from rpsp_explorer.plots import pareto_figure
+
+    tab = [{"label": "mogeo_1", "inv_volume": 43.66, "gamma_pt": 4.688},
+           {"label": "mopso_2", "inv_volume": 158.33, "gamma_pt": 4.937}]
+    fig = pareto_figure([], None, tab, None, None)
+    (x0, x1), (y0, y1) = fig.layout.xaxis.range, fig.layout.yaxis.range
+    span = 158.33 - 43.66
+    assert x0 == pytest.approx(43.66 - 0.15 * span) and x1 == pytest.approx(158.33 + 0.15 * span)
+    assert y0 < 4.688 and y1 > 4.937
+    assert pareto_figure([], None, [], None, None).layout.xaxis.range is None  # nothing drawn: plotly's own

@@ -20,10 +20,14 @@ REST_S = 0.3
 
 
 def pm(value, error, nd: int = 4) -> str:
-    """``value ± error`` (one σ) when the API gave an error estimate, else the value alone."""
-    if error is None or value is None:
+    """``value ± error`` (one σ) when the API gave an error estimate, both to the decimal of the error's
+    second significant digit (``0.022947 ± 0.000032``); else the value alone."""
+    if value is None or error is None or not math.isfinite(error) or not math.isfinite(value):
         return fmt(value, nd)
-    return f"{fmt(value, nd)} ± {fmt(error, 2 if abs(error) >= 1e-2 else nd)}"
+    if error <= 0:
+        return f"{fmt(value, nd)} ± 0"
+    digits = min(10, max(0, 1 - math.floor(math.log10(error))))
+    return f"{value:.{digits}f} ± {error:.{digits}f}"
 
 
 class DesignPanel(Panel):
