@@ -4,6 +4,8 @@ included."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -14,7 +16,9 @@ from rpsp.model import TABLE_I_DESIGNS, make_model
 pytestmark = pytest.mark.skipif(not _fast.HAVE_NUMBA, reason="numba not installed")
 
 
+@functools.lru_cache(maxsize=None)
 def _kernels():
+    """One compile for every test of this module (an uncached njit compiles again on every call)."""
     import numba
 
     from rpsp._fast import kinematics as fk
