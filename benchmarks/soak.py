@@ -45,7 +45,8 @@ from pathlib import Path
 
 import httpx
 import numpy as np
-from bench_api import free_port  # this directory is on sys.path
+import bench_scale  # this directory is on sys.path
+from bench_api import free_port
 
 DESIGN = {"a": 0.83, "alpha": 0.46}
 POSES = np.column_stack([np.linspace(1.85, 2.05, 100), np.linspace(-0.1, 0.1, 100),
@@ -101,17 +102,8 @@ def spawn(argv: list[str], env: dict, log: Path) -> subprocess.Popen:
 
 
 def start_worker(env: dict, tmp: Path, name: str) -> subprocess.Popen:
-    log = tmp / f"worker-{name}.log"
-    p = spawn([sys.executable, "-m", "celery", "-A", "rpsp_worker.app", "worker", "-P", "prefork", "-c", "1",
-               "--loglevel=info", "-n", f"{name}@%h", "--without-gossip", "--without-mingle"], env, log)
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        if " ready." in log.read_text(errors="replace"):
-            return p
-        if p.poll() is not None:
-            break
-        time.sleep(0.1)
-    raise RuntimeError(f"worker {name} did not start:\n{log.read_text(errors='replace')[-3000:]}")
+    """A Celery worker with one pool process, ready to consume (bench_scale's start-up and wait)."""
+    return bench_scale.start_worker(env, 1, tmp / f"worker-{name}.log")
 
 
 def start_api(env: dict, tmp: Path) -> tuple[subprocess.Popen, str]:

@@ -136,6 +136,35 @@ def constrained_dominates(Fa, CVa, Fb, CVb) -> np.ndarray:
     return (CVa < CVb) | ((CVa == CVb) & pareto)
 
 
+class PoolOwner:
+    """A problem that may own a process pool (``self._pool``): closed by :meth:`close`, a ``with`` block or
+    garbage collection, and never pickled (a copy sent to a worker process starts without one)."""
+
+    _pool = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_pool"] = None
+        return state
+
+
 @dataclass(frozen=True)
 class Termination:
     """Stop after ``iterations`` or when ``max_evaluations`` would be exceeded, whichever comes first."""

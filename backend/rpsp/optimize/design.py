@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .base import Problem
+from .base import PoolOwner, Problem
 
 __all__ = ["DesignProblem", "DEFAULT_BOUNDS", "EMPTY_OBJECTIVES"]
 
@@ -42,7 +42,7 @@ def _evaluate_designs(preset: str, params: Mapping[str, Any] | None, resolution:
     return [evaluate_design(make_model(float(a), float(al), preset, params), resolution) for a, al in designs]
 
 
-class DesignProblem(Problem):
+class DesignProblem(PoolOwner, Problem):
     """Minimise ``[inv_volume, gamma_pt]`` over ``(a [m], alpha [rad])`` subject to ``infeasibility <= 0``.
 
     Shapes: X ``(N, 2)`` -> F ``(N, 2)``, G ``(N, 1)``. ``bounds`` maps "a"/"alpha" to (low, high); they
@@ -126,25 +126,3 @@ class DesignProblem(Problem):
             G[i, 0] = infeas
         return F, G
 
-    # -- resources -----------------------------------------------------------------------------------
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
-
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_pool"] = None
-        return state

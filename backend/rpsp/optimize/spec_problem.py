@@ -34,7 +34,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .base import Problem
+from .base import PoolOwner, Problem
 from .design import DEFAULT_BOUNDS, EMPTY_OBJECTIVES
 
 __all__ = ["SpecProblem", "PLACEHOLDER", "DEFAULT_OBJECTIVES", "EVALUATION_FIELDS"]
@@ -136,7 +136,7 @@ def _evaluate_local(designs: list[dict], resolution: Any) -> list:
                             resolution) for d in designs]
 
 
-class SpecProblem(Problem):
+class SpecProblem(PoolOwner, Problem):
     """Minimise the ``objectives`` over the ``variables`` of a base design, subject to a non-empty
     workspace and (when given) the ``spec``.
 
@@ -330,26 +330,7 @@ class SpecProblem(Problem):
         fresh = dict(zip(missing, self.details(X[missing]))) if missing else {}
         return [fresh[i] if i in fresh else self._memo[x.tobytes()] for i, x in enumerate(X)]
 
-    # -- resources -------------------------------------------------------------------------------------
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
-
     def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_pool"] = None
+        state = super().__getstate__()
         state["_memo"] = {}
         return state
