@@ -183,13 +183,13 @@ class Load:
 def check_results(results: dict, specs: dict) -> list[str]:
     """Each job's numbers against the core, computed here in-process."""
     from rpsp.model import make_model
-    from rpsp.objectives import evaluate_design, resolve_resolution
+    from rpsp.objectives import evaluate_design
     from rpsp.optimize import DesignProblem, run_optimizer
 
     bad = []
 
     def same(row: dict, a: float, alpha: float, res) -> bool:
-        ref = evaluate_design(make_model(a, alpha), resolve_resolution(res))
+        ref = evaluate_design(make_model(a, alpha), res)  # a preset by its name, as the service evaluates it
         if row.get("failed") or bool(row["empty"]) != bool(ref.empty):
             return False
         return ref.empty or (abs(row["inv_volume"] / ref.inv_volume - 1) <= 1e-12
