@@ -122,7 +122,7 @@ rpsp_log "numerical kernels compiled or loaded in $(( $(date +%s) - t_warm )) s"
 
 # --- Tests -----------------------------------------------------------------------------------------------
 set +e
-python -m pytest "$@" </dev/null
+python -m pytest --durations=25 "$@" </dev/null
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then
