@@ -17,8 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import tempfile
 import time
 import tracemalloc
@@ -35,10 +33,6 @@ def _kib(pid: int, field: str) -> int:
         if line.startswith(field + ":"):
             return int(line.split()[1])
     raise KeyError(field)
-
-
-def _api_pid(p: subprocess.Popen) -> int:
-    return p.pid  # uvicorn with one process serves in the process it started
 
 
 def measure_fetch(pid: int, fn) -> tuple[float, int, int]:
@@ -68,7 +62,7 @@ def main() -> None:
     try:
         worker = start_worker(env, args.processes, tmp / "worker.log")
         api, base = start_api(env, 1, tmp / "api.log")
-        pid = _api_pid(api)
+        pid = api.pid  # uvicorn with one process serves in the process it started
         spec = {"kind": "sweep", "n_a": args.n, "n_alpha": args.n, "resolution": args.resolution}
         t0 = time.perf_counter()
         r = httpx.post(base + "/api/v1/jobs", json=spec, timeout=60)
@@ -120,7 +114,6 @@ def main() -> None:
             print(f"{name:45s} {nbytes / 1e6:7.1f} MB in {dt:5.2f} s; API peak RSS +{peak / 1024:.1f} MiB")
 
         # the old way, for comparison: the whole result parsed, validated by the response model, encoded
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "backend"))
         from rpsp_api.schemas import JobResult
         from rpsp_services import Settings
         from rpsp_services.context import make_redis

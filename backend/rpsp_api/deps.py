@@ -90,3 +90,17 @@ def check_resolution(settings: Settings, resolution: Any, loc: tuple = ("body", 
         n_h, n_phi = int(resolution.n_h), int(resolution.n_phi)
     check_max(loc + ("n_h",), "max_n_h", n_h, settings.max_n_h, "resolution n_h")
     check_max(loc + ("n_phi",), "max_n_phi", n_phi, settings.max_n_phi, "resolution n_phi")
+
+
+def check_spec_limits(spec, settings) -> None:
+    """A spec's duty cycles within max_trajectory_samples (n_samples defaulted to the cap, sampled
+    trajectories' length checked): POST /designs/check and N-variable jobs."""
+    from .schemas import SampledTrajectory
+
+    for i, cycle in enumerate(spec.duty_cycles if spec is not None else []):
+        default_within(cycle, "n_samples", settings.max_trajectory_samples)
+        check_max(("body", "spec", "duty_cycles", i, "n_samples"), "max_trajectory_samples", cycle.n_samples,
+                  settings.max_trajectory_samples, "n_samples")
+        if isinstance(cycle.trajectory, SampledTrajectory):
+            check_max(("body", "spec", "duty_cycles", i, "trajectory", "t"), "max_trajectory_samples",
+                      len(cycle.trajectory.t), settings.max_trajectory_samples, "trajectory samples")

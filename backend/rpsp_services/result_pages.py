@@ -73,15 +73,6 @@ def rows_window(meta: dict, offset: int, limit: int, page: Callable[[int], list]
     return out
 
 
-def columns(rows: list[dict]) -> dict[str, list]:
-    """Columnar form of rows: one list per field (in order of first appearance), None where a row lacks it."""
-    names: dict[str, None] = {}
-    for r in rows:
-        for k in r:
-            names.setdefault(k, None)
-    return {k: [r.get(k) for r in rows] for k in names}
-
-
 def stream_json(head: dict, key: str, pages: Iterator[bytes]) -> Iterator[bytes]:
     """The JSON text of ``{**head, key: [rows...]}`` as chunks: ``pages`` yields each page's rows already
     encoded as a JSON array; no more than one page is held at a time."""

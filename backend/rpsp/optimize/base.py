@@ -142,6 +142,13 @@ class PoolOwner:
 
     _pool = None
 
+    def _set_processes(self, processes) -> None:
+        """``processes`` (None: 1) pool processes for evaluations; ValueError unless a positive integer."""
+        if processes is not None and (isinstance(processes, bool) or int(processes) != processes or processes < 1):
+            raise ValueError(f"processes must be a positive integer, got {processes!r}")
+        self.processes = int(processes or 1)
+        self._pool = None
+
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)

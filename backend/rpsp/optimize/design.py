@@ -59,10 +59,7 @@ class DesignProblem(PoolOwner, Problem):
         self.params = dict(params or {})
         self.resolution = resolution
         self.evaluate_fn = evaluate_fn
-        if processes is not None and (isinstance(processes, bool) or int(processes) != processes or processes < 1):
-            raise ValueError(f"processes must be a positive integer, got {processes!r}")
-        self.processes = int(processes or 1)
-        self._pool: ProcessPoolExecutor | None = None
+        self._set_processes(processes)
         bounds = dict(DEFAULT_BOUNDS if bounds is None else bounds)
         unknown = sorted(set(bounds) - set(VAR_NAMES))
         if unknown:

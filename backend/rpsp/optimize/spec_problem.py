@@ -175,10 +175,7 @@ class SpecProblem(PoolOwner, Problem):
         self.constraint_names = ["workspace"] + (["spec"] if self.spec is not None else [])
         self.resolution = resolution
         self.evaluate_fn = evaluate_fn
-        if processes is not None and (isinstance(processes, bool) or int(processes) != processes or processes < 1):
-            raise ValueError(f"processes must be a positive integer, got {processes!r}")
-        self.processes = int(processes or 1)
-        self._pool: ProcessPoolExecutor | None = None
+        self._set_processes(processes)
         self._memo: dict[bytes, dict] = {}
         names = [v.name for v in self.variables]
         if hv_ref is None:

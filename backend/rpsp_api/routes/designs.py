@@ -7,9 +7,9 @@ from __future__ import annotations
 from fastapi import APIRouter
 from rpsp_services import design_check, evaluation, slices, specs
 
-from ..deps import ServicesDep, SettingsDep, check_max, check_resolution, default_resolution, default_within
-from ..schemas import (DesignCheck, DesignCheckRequest, Evaluation, EvaluateRequest, ParametersResponse, SampledTrajectory,
-                       WorkspaceSlice, WorkspaceSliceRequest)
+from ..deps import (ServicesDep, SettingsDep, check_max, check_resolution, check_spec_limits, default_resolution,
+                    default_within)
+from ..schemas import (DesignCheck, DesignCheckRequest, Evaluation, EvaluateRequest, ParametersResponse, WorkspaceSlice, WorkspaceSliceRequest)
 
 router = APIRouter(prefix="/designs", tags=["designs"])
 
@@ -45,12 +45,6 @@ def check(req: DesignCheckRequest, services: ServicesDep, settings: SettingsDep)
     duty cycle the actuator sizing (peak and RMS forces, peak speeds, powers, energy per cycle), KCI,
     singularities, constraint violations and exceeded limits, from the same inverse dynamics as
     /dynamics/inverse; one verdict ``meets_spec`` with its reasons. Served from the cache when known."""
-    for i, cycle in enumerate(req.spec.duty_cycles):
-        default_within(cycle, "n_samples", settings.max_trajectory_samples)
-        check_max(("body", "spec", "duty_cycles", i, "n_samples"), "max_trajectory_samples", cycle.n_samples,
-                  settings.max_trajectory_samples, "n_samples")
-        if isinstance(cycle.trajectory, SampledTrajectory):
-            check_max(("body", "spec", "duty_cycles", i, "trajectory", "t"), "max_trajectory_samples",
-                      len(cycle.trajectory.t), settings.max_trajectory_samples, "trajectory samples")
+    check_spec_limits(req.spec, settings)
     return design_check.check_design(req.design.model_dump(), req.spec.model_dump(exclude_none=True),
                                      services.cache)

@@ -11,33 +11,21 @@ from fastapi.responses import StreamingResponse
 from pydantic import TypeAdapter
 from rpsp_services import job_specs, result_pages
 
-from ..deps import (ClientDep, ServicesDep, SettingsDep, check_max, check_resolution, default_resolution,
+from ..deps import (ClientDep, ServicesDep, SettingsDep, check_max, check_resolution, check_spec_limits, default_resolution,
                     default_within, fitting_resolutions)
 from ..schemas import (DesignRow, ErrorMessage, EvaluateBatchJob, JobCreated, JobList, JobRequest, JobResult, JobRows,
                        JobStatus,
-                       OptimizeJob, SampleJob, SampledTrajectory, SweepJob)
+                       OptimizeJob, SampleJob, SweepJob)
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 NOT_FOUND = {404: {"model": ErrorMessage, "description": "No job with that id."}}
 
 
-def _check_spec_limits(job, settings) -> None:
-    """An N-variable job's duty cycles within max_trajectory_samples (as POST /designs/check)."""
-    spec = getattr(job, "spec", None)
-    for i, cycle in enumerate(spec.duty_cycles if spec is not None else []):
-        default_within(cycle, "n_samples", settings.max_trajectory_samples)
-        check_max(("body", "spec", "duty_cycles", i, "n_samples"), "max_trajectory_samples", cycle.n_samples,
-                  settings.max_trajectory_samples, "n_samples")
-        if isinstance(cycle.trajectory, SampledTrajectory):
-            check_max(("body", "spec", "duty_cycles", i, "trajectory", "t"), "max_trajectory_samples",
-                      len(cycle.trajectory.t), settings.max_trajectory_samples, "trajectory samples")
-
-
 def _check_limits(job, settings) -> None:
     default_resolution(job, settings)
     check_resolution(settings, job.resolution)
-    _check_spec_limits(job, settings)
+    check_spec_limits(getattr(job, "spec", None), settings)
     if isinstance(job, OptimizeJob):
         default_within(job, "population", min(settings.max_population, settings.max_evaluations // 2))
         default_within(job, "iterations", min(settings.max_iterations,
