@@ -9,6 +9,7 @@ entries; a miss only costs a re-evaluation).
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 import redis as redis_py
@@ -45,16 +46,25 @@ def test_a_full_cache_evicts_cache_entries_and_never_a_job_record(redis_factory)
             result = {"rows": [{"a": 0.8 + i * 1e-3, "alpha": 0.4, "note": "x" * 500} for _ in range(20)]}
             assert store.finish(job["id"], "succeeded", result=result)
             written[job["id"]] = result
-        # 5x the cache's bound in evaluation-sized entries (~10 kB each)
+        # Redis's LRU is approximate: it evicts the longest-idle of sampled keys, and idle time has a 1 s
+        # resolution, so entries written within the same second are evicted in random order (the first of 2,000
+        # entries written in 0.2 s can survive: CI saw it). What it does promise: entries idle for seconds go
+        # before fresh ones. So 150 entries (~1.5 MB, under the bound) are written, left idle 2.2 s, and then
+        # 5x the bound in evaluation-sized entries (~10 kB each) follows.
         value = {"inv_volume": 1.0, "gamma_pt": 2.0, "pad": "y" * 10_000}
-        keys = [f"design-{i}" for i in range(2000)]
+        old = [f"old-{i}" for i in range(150)]
+        cache_.set_many({key: value for key in old})
+        assert _info(cache, "stats")["evicted_keys"] == 0
+        time.sleep(2.2)
+        keys = [f"design-{i}" for i in range(1850)]
         for k in range(0, len(keys), 100):
             cache_.set_many({key: value for key in keys[k:k + 100]})
         mem, stats = _info(cache), _info(cache, "stats")
         assert stats["evicted_keys"] > 0, "the cache never reached its bound: the test filled too little"
         assert mem["used_memory"] <= 1.05 * mem["maxmemory"]
         assert cache.client().dbsize() < len(keys)
-        assert cache_.get(keys[0]) is None and cache_.get(keys[-1]) == value  # LRU: the oldest went first
+        assert [k for k in old if cache_.get(k) is not None] == []  # LRU: every long-idle entry went first
+        assert all(cache_.get(k) == value for k in keys[-10:])  # and the newest are kept
         # the job store is another instance: untouched by the cache's evictions, every record and result intact
         assert _info(jobs, "stats")["evicted_keys"] == 0
         assert not any(k.startswith(b"rpsp:eval:") for k in jobs.client().keys("*"))
