@@ -4,7 +4,9 @@
 
 Prints inverse kinematics + constraints (eqs. 96c-g; KCI only where the others hold, as the workspace
 evaluation does it, and KCI at every pose), Jacobians with KCI, full inverse dynamics (M, Coriolis, gravity,
-actuator forces) and the leg-power tensor of λ_pt. Run it with OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 so the
+actuator forces), the leg-power tensor of λ_pt, and λ_pt as the evaluation runs it (tensor and maximiser,
+``maximise_power_at``) at the 11,540 feasible ``standard`` cell centres of (0.83, 0.46) without the KCI filter
+(the poses of bench_objectives.py's λ_pt figure). Run it with OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 so the
 figures are one core's; times are CPU seconds of the process (best of --repeat). With ``--baseline REF`` the
 same measurements run alternately against the core of commit REF (a git worktree, benchmarks/_baseline.py)
 and this tree's (or commit REF2's), ``--rounds`` times each, and the table gives both and the speed-up.
@@ -65,7 +67,15 @@ def measure(n: int, repeat: int) -> dict:
     m = min(n, 20_000)
     t_tensor = best_of(lambda: leg_power_tensor(model, q[:m]), repeat) * n / m
     rows.append(("leg-power tensor S (N,4,4,4) for lambda_pt", t_tensor))
-    return {"rpsp_path": str(Path(rpsp.__file__).resolve()), "n": n, "feasible": float(feas), "rows": rows}
+    from rpsp.objectives import feasible_set
+    from rpsp.objectives.power import maximise_power_at
+    m0 = make_model(0.83, 0.46, params={"kci_min": 0.0})
+    qf = feasible_set(m0, "standard").feasible_poses()
+    maximise_power_at(m0, qf[:2])
+    rows.append(("lambda_pt as evaluated (maximise_power_at, feasible poses)",
+                 best_of(lambda: maximise_power_at(m0, qf), repeat) * n / len(qf)))
+    return {"rpsp_path": str(Path(rpsp.__file__).resolve()), "n": n, "feasible": float(feas), "rows": rows,
+            "lambda_poses": len(qf)}
 
 
 def main() -> None:
@@ -90,14 +100,16 @@ def main() -> None:
                                               args.baseline, args.rounds, args.after)
         tb = [min(r["rows"][i][1] for r in before) for i in range(len(before[0]["rows"]))]
         ta = [min(r["rows"][i][1] for r in after) for i in range(len(after[0]["rows"]))]
-        print(f"{n} poses, design (0.83, 0.46); before = commit {sha[:10]}, after = {label}; poses/s, single thread")
+        print(f"{n} poses, design (0.83, 0.46); before = commit {sha[:10]}, after = {label}; poses/s, single thread; "
+              f"lambda_pt at {before[0]['lambda_poses']} / {after[0]['lambda_poses']} feasible poses")
         print(f"{'kernel':58s} {'before':>12s} {'after':>12s} {'speed-up':>9s}")
         for (name, _), b, a in zip(after[0]["rows"], tb, ta):
             print(f"{name:58s} {n / b:12,.0f} {n / a:12,.0f} {b / a:8.2f}x")
         print(f"load average {os.getloadavg()[0]:.2f} at the end")
         return
     res = measure(n, args.repeat)
-    print(f"{n} poses, design (0.83, 0.46), preset default; feasible fraction {res['feasible']:.3f}; single thread")
+    print(f"{n} poses, design (0.83, 0.46), preset default; feasible fraction {res['feasible']:.3f}; single thread; "
+          f"lambda_pt at {res['lambda_poses']} feasible poses")
     print(f"{'kernel':58s} {'cpu s':>8s} {'poses/s':>12s}")
     for name, t in res["rows"]:
         print(f"{name:58s} {t:8.3f} {n / t:12,.0f}")

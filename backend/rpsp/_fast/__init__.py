@@ -26,8 +26,15 @@ from ._warmup import warmup
 from .dynamics import actuator_forces_fast, dynamics_terms_fast, leg_power_tensor_fast
 from .kinematics import constraints_fast, kci_fast
 from .power import LAMBDA_CHUNK, MAXIMISE_CHUNK, lambda_fast, maximise_power_fast
-from .workspace import grid_constraints, grid_violations, subcells_feasible
+from .workspace import (
+    grid_constraints,
+    grid_feasible,
+    grid_geo,
+    grid_violations,
+    probe_report,
+    subcells_feasible,
+)
 
 __all__ = ["HAVE_NUMBA", "LAMBDA_CHUNK", "MAXIMISE_CHUNK", "actuator_forces_fast", "constraints_fast", "dynamics_terms_fast",
-           "grid_constraints", "grid_violations", "kci_fast", "lambda_fast", "leg_power_tensor_fast",
-           "maximise_power_fast", "subcells_feasible", "warmup"]
+           "grid_constraints", "grid_feasible", "grid_geo", "grid_violations", "kci_fast", "lambda_fast",
+           "leg_power_tensor_fast", "maximise_power_fast", "probe_report", "subcells_feasible", "warmup"]

@@ -9,7 +9,14 @@ from ._numba import HAVE_NUMBA
 from .dynamics import actuator_forces_fast, dynamics_terms_fast, leg_power_tensor_fast
 from .kinematics import constraints_fast, kci_fast
 from .power import lambda_fast, maximise_power_fast
-from .workspace import grid_constraints, grid_violations, subcells_feasible
+from .workspace import (
+    grid_constraints,
+    grid_feasible,
+    grid_geo,
+    grid_violations,
+    probe_report,
+    subcells_feasible,
+)
 
 
 def _search_design():
@@ -38,7 +45,10 @@ def warmup() -> None:
     kci_fast(m, q)
     subcells_feasible(m, q, np.full(4, 0.01))
     grid_violations(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    probe_report(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3], 1)
     grid_constraints(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    grid_geo(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    grid_feasible(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     maximise_power_fast(S, *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5,
                         restart_ratio=0.75)
     lambda_fast(m, q, *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5, restart_ratio=0.75)

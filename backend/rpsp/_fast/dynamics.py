@@ -86,7 +86,7 @@ def pose_tensor(h, X0, Y0, p, dirs, pair_i, pair_j, L0, MV, A, T, out):
     in the x-z plane, so each leg has two nonzero components of d and f; the three bodies' kinetic terms
     Σ_b m_b V_b·A_b (cylinder l_cyl·f, piston d − l_pis·f, block d) are α dV·dA + β fV·fA − γ (dV·fA + fV·dA)
     with α = m_pis + m_bl, β = m_cyl l_cyl² + m_pis l_pis², γ = m_pis l_pis: 5 features per leg (2 of d, 2 of
-    f, the rotation) instead of 10. Scratch: L0 (4, 8), MV (4, 20), A (10, 20), T (4, 10)."""
+    f, the rotation) instead of 10. Scratch: L0 (4, 8), MV (4, 20), A (20, 10) (feature, curve), T (4, 10)."""
     a, ca, sa = p.a, p.ca, p.sa
     al = p.m_pis + p.m_bl
     be = p.m_cyl * p.l_cyl * p.l_cyl + p.m_pis * p.l_pis * p.l_pis
@@ -157,23 +157,42 @@ def pose_tensor(h, X0, Y0, p, dirs, pair_i, pair_j, L0, MV, A, T, out):
                 MV[k, c + 2] = be * f01 - ga * d01
                 MV[k, c + 3] = be * f11 - ga * d11
                 MV[k, c + 4] = p.J_axis * tau * (F0 * f11 - F1 * f01)
-            A[k, c] = 2.0 * d02
-            A[k, c + 1] = 2.0 * d12
-            A[k, c + 2] = 2.0 * f02
-            A[k, c + 3] = 2.0 * f12
-            A[k, c + 4] = 2.0 * tau * (F0 * f12 - F1 * f02)
+            A[c, k] = 2.0 * d02
+            A[c + 1, k] = 2.0 * d12
+            A[c + 2, k] = 2.0 * f02
+            A[c + 3, k] = 2.0 * f12
+            A[c + 4, k] = 2.0 * tau * (F0 * f12 - F1 * f02)
     # a(e_j, e_j) = A_j; a(e_j, e_k) = ½(A_{j+k} − A_j − A_k) (polarisation), in place
     for pp in range(6):
         j, kk = pair_i[pp], pair_j[pp]
         for f in range(20):
-            A[4 + pp, f] = 0.5 * (A[4 + pp, f] - A[j, f] - A[kk, f])
-    # T_i(jk) = Σ_f MV_if · a_f(e_j, e_k): a (4 × 20)·(20 × 10) product
+            A[f, 4 + pp] = 0.5 * (A[f, 4 + pp] - A[f, j] - A[f, kk])
+    # T_i(jk) = Σ_f MV_if · a_f(e_j, e_k): a (4 × 20)·(20 × 10) product, the 10 sums of a row in registers
+    # (each summed over f in order)
     for i in range(4):
-        for c in range(10):
-            acc = 0.0
-            for f in range(20):
-                acc += MV[i, f] * A[c, f]
-            T[i, c] = acc
+        t0 = t1 = t2 = t3 = t4 = t5 = t6 = t7 = t8 = t9 = 0.0
+        for f in range(20):
+            mv = MV[i, f]
+            t0 += mv * A[f, 0]
+            t1 += mv * A[f, 1]
+            t2 += mv * A[f, 2]
+            t3 += mv * A[f, 3]
+            t4 += mv * A[f, 4]
+            t5 += mv * A[f, 5]
+            t6 += mv * A[f, 6]
+            t7 += mv * A[f, 7]
+            t8 += mv * A[f, 8]
+            t9 += mv * A[f, 9]
+        T[i, 0] = t0
+        T[i, 1] = t1
+        T[i, 2] = t2
+        T[i, 3] = t3
+        T[i, 4] = t4
+        T[i, 5] = t5
+        T[i, 6] = t6
+        T[i, 7] = t7
+        T[i, 8] = t8
+        T[i, 9] = t9
     # symmetrise: S_ijk = (T_i(jk) + T_j(ki) + T_k(ij))/3, curve index of a pair (j, k) as in _DIRS
     for i in range(4):
         for j in range(i, 4):
@@ -189,8 +208,8 @@ def pose_tensor(h, X0, Y0, p, dirs, pair_i, pair_j, L0, MV, A, T, out):
 
 @inline
 def tensor_scratch():
-    """Scratch of :func:`pose_tensor`: L0 (4, 8), MV (4, 20), A (10, 20), T (4, 10)."""
-    return np.zeros((4, 8)), np.zeros((4, 20)), np.zeros((10, 20)), np.zeros((4, 10))
+    """Scratch of :func:`pose_tensor`: L0 (4, 8), MV (4, 20), A (20, 10), T (4, 10)."""
+    return np.zeros((4, 8)), np.zeros((4, 20)), np.zeros((20, 10)), np.zeros((4, 10))
 
 
 @kernel
@@ -200,6 +219,53 @@ def _tensor_kernel(q, p, dirs, pair_i, pair_j, out):
         X0, Y0, _ = frame_values(np.sin(q[n, 1]), np.cos(q[n, 1]), np.sin(q[n, 2]), np.cos(q[n, 2]),
                                  np.sin(q[n, 3]), np.cos(q[n, 3]))
         pose_tensor(q[n, 0], X0, Y0, p, dirs, pair_i, pair_j, L0, MV, A, T, out[n])
+
+
+@inline
+def _accumulate(q0, q1, q2, q3, g0, g1, g2, g3, m00, m01, m02, m03, m11, m12, m13, m22, m23, m33, mb, grav, vertical,
+                fc, v1, v2, v3, v4):
+    """One body's velocity component (v1..v4 along the 4 Jacobian curves) into Q (v·f), G (m g v where it is
+    vertical) and M's upper triangle (m v_k v_l), in the numpy reference's order (k, then l ≥ k)."""
+    q0 += v1 * fc
+    if vertical:
+        g0 += mb * grav * v1
+    m00 += mb * v1 * v1
+    m01 += mb * v1 * v2
+    m02 += mb * v1 * v3
+    m03 += mb * v1 * v4
+    q1 += v2 * fc
+    if vertical:
+        g1 += mb * grav * v2
+    m11 += mb * v2 * v2
+    m12 += mb * v2 * v3
+    m13 += mb * v2 * v4
+    q2 += v3 * fc
+    if vertical:
+        g2 += mb * grav * v3
+    m22 += mb * v3 * v3
+    m23 += mb * v3 * v4
+    q3 += v4 * fc
+    if vertical:
+        g3 += mb * grav * v4
+    m33 += mb * v4 * v4
+    return q0, q1, q2, q3, g0, g1, g2, g3, m00, m01, m02, m03, m11, m12, m13, m22, m23, m33
+
+
+@inline
+def _add_wt(acc, W, tau, k):
+    """acc + Σ_i W[k, i] τ_i, term by term."""
+    for i in range(3):
+        acc += W[k, i] * tau[i]
+    return acc
+
+
+@inline
+def _add_wiw(acc, W, Iw, k, l):
+    """acc + Σ_ij W[k, i] Iw[i, j] W[l, j], term by term (i, then j)."""
+    for i in range(3):
+        for j in range(3):
+            acc += W[k, i] * Iw[i, j] * W[l, j]
+    return acc
 
 
 @kernel
@@ -319,14 +385,12 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
                             for m in range(3):
                                 acc += R0[i][l] * I_rot[l, m] * R0[j][m]
                         Iw[i, j] = acc
-        # assemble
+        # assemble: M (upper triangle), Q and G in registers, each summed in the order of the numpy reference
         T = 0.0
         U = 0.0
-        for kk in range(4):
-            Q_out[n, kk] = 0.0
-            G_out[n, kk] = 0.0
-            for ll in range(4):
-                M_out[n, kk, ll] = 0.0
+        q0 = q1 = q2 = q3 = 0.0
+        g0 = g1 = g2 = g3 = 0.0
+        m00 = m01 = m02 = m03 = m11 = m12 = m13 = m22 = m23 = m33 = 0.0
         for leg in range(4):
             for b in range(3):
                 mb = masses[b]
@@ -334,29 +398,36 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
                 for c in range(3):
                     T += 0.5 * mb * Vb[0, leg, b, c] * Vb[0, leg, b, c]
                     fc = mb * (Ab[leg, b, c] + (grav if c == 2 else 0.0))
-                    for kk in range(4):
-                        Q_out[n, kk] += Vb[kk + 1, leg, b, c] * fc
-                        if c == 2:
-                            G_out[n, kk] += mb * grav * Vb[kk + 1, leg, b, c]
-                        for ll in range(kk, 4):
-                            M_out[n, kk, ll] += mb * Vb[kk + 1, leg, b, c] * Vb[ll + 1, leg, b, c]
+                    v1, v2, v3, v4 = Vb[1, leg, b, c], Vb[2, leg, b, c], Vb[3, leg, b, c], Vb[4, leg, b, c]
+                    q0, q1, q2, q3, g0, g1, g2, g3, m00, m01, m02, m03, m11, m12, m13, m22, m23, m33 = _accumulate(
+                        q0, q1, q2, q3, g0, g1, g2, g3, m00, m01, m02, m03, m11, m12, m13, m22, m23, m33,
+                        mb, grav, c == 2, fc, v1, v2, v3, v4)
             # leg rotor about e_i: T = ½ J θ̇², Q_k += J θ̇_k θ̈, M_kl += J θ̇_k θ̇_l
             T += 0.5 * J_axis * THd[0, leg] * THd[0, leg]
-            for kk in range(4):
-                Q_out[n, kk] += J_axis * THd[kk + 1, leg] * THdd[leg]
-                for ll in range(kk, 4):
-                    M_out[n, kk, ll] += J_axis * THd[kk + 1, leg] * THd[ll + 1, leg]
+            t1, t2, t3, t4, tdd = THd[1, leg], THd[2, leg], THd[3, leg], THd[4, leg], THdd[leg]
+            q0 += J_axis * t1 * tdd
+            m00 += J_axis * t1 * t1
+            m01 += J_axis * t1 * t2
+            m02 += J_axis * t1 * t3
+            m03 += J_axis * t1 * t4
+            q1 += J_axis * t2 * tdd
+            m11 += J_axis * t2 * t2
+            m12 += J_axis * t2 * t3
+            m13 += J_axis * t2 * t4
+            q2 += J_axis * t3 * tdd
+            m22 += J_axis * t3 * t3
+            m23 += J_axis * t3 * t4
+            q3 += J_axis * t4 * tdd
+            m33 += J_axis * t4 * t4
         for b in range(3):
             mb = pmasses[b]
             for c in range(3):
                 T += 0.5 * mb * Vp[0, b, c] * Vp[0, b, c]
                 fc = mb * (Ap[b, c] + (grav if c == 2 else 0.0))
-                for kk in range(4):
-                    Q_out[n, kk] += Vp[kk + 1, b, c] * fc
-                    if c == 2:
-                        G_out[n, kk] += mb * grav * Vp[kk + 1, b, c]
-                    for ll in range(kk, 4):
-                        M_out[n, kk, ll] += mb * Vp[kk + 1, b, c] * Vp[ll + 1, b, c]
+                v1, v2, v3, v4 = Vp[1, b, c], Vp[2, b, c], Vp[3, b, c], Vp[4, b, c]
+                q0, q1, q2, q3, g0, g1, g2, g3, m00, m01, m02, m03, m11, m12, m13, m22, m23, m33 = _accumulate(
+                    q0, q1, q2, q3, g0, g1, g2, g3, m00, m01, m02, m03, m11, m12, m13, m22, m23, m33,
+                    mb, grav, c == 2, fc, v1, v2, v3, v4)
         hplat = q[n, 0]
         zc = hplat + d_sc[0] * R0[2][0] + d_sc[1] * R0[2][1] + d_sc[2] * R0[2][2]
         U += grav * (p.m_mp * hplat + p.m_sc * zc + p.m_pl * (hplat - 0.5 * p.l_pl))
@@ -370,15 +441,21 @@ def _dynamics_kernel(q, qd, qdd, p, M_out, Q_out, G_out, T_out, U_out, s_out, sd
         tau[0] += W[0, 1] * Iw0[2] - W[0, 2] * Iw0[1]
         tau[1] += W[0, 2] * Iw0[0] - W[0, 0] * Iw0[2]
         tau[2] += W[0, 0] * Iw0[1] - W[0, 1] * Iw0[0]
-        for kk in range(4):
-            for i in range(3):
-                Q_out[n, kk] += W[kk + 1, i] * tau[i]
-                for ll in range(kk, 4):
-                    for j in range(3):
-                        M_out[n, kk, ll] += W[kk + 1, i] * Iw[i, j] * W[ll + 1, j]
-        for kk in range(4):  # M is symmetric: its upper triangle was accumulated
-            for ll in range(kk + 1, 4):
-                M_out[n, ll, kk] = M_out[n, kk, ll]
+        q0 = _add_wt(q0, W, tau, 1)
+        m00, m01, m02, m03 = (_add_wiw(m00, W, Iw, 1, 1), _add_wiw(m01, W, Iw, 1, 2), _add_wiw(m02, W, Iw, 1, 3),
+                              _add_wiw(m03, W, Iw, 1, 4))
+        q1 = _add_wt(q1, W, tau, 2)
+        m11, m12, m13 = _add_wiw(m11, W, Iw, 2, 2), _add_wiw(m12, W, Iw, 2, 3), _add_wiw(m13, W, Iw, 2, 4)
+        q2 = _add_wt(q2, W, tau, 3)
+        m22, m23 = _add_wiw(m22, W, Iw, 3, 3), _add_wiw(m23, W, Iw, 3, 4)
+        q3 = _add_wt(q3, W, tau, 4)
+        m33 = _add_wiw(m33, W, Iw, 4, 4)
+        Q_out[n, 0], Q_out[n, 1], Q_out[n, 2], Q_out[n, 3] = q0, q1, q2, q3
+        G_out[n, 0], G_out[n, 1], G_out[n, 2], G_out[n, 3] = g0, g1, g2, g3
+        M_out[n, 0, 0], M_out[n, 0, 1], M_out[n, 0, 2], M_out[n, 0, 3] = m00, m01, m02, m03
+        M_out[n, 1, 0], M_out[n, 1, 1], M_out[n, 1, 2], M_out[n, 1, 3] = m01, m11, m12, m13
+        M_out[n, 2, 0], M_out[n, 2, 1], M_out[n, 2, 2], M_out[n, 2, 3] = m02, m12, m22, m23
+        M_out[n, 3, 0], M_out[n, 3, 1], M_out[n, 3, 2], M_out[n, 3, 3] = m03, m13, m23, m33
         T_out[n] = T
         U_out[n] = U
 

@@ -133,7 +133,10 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
         raise ValueError("use_symmetry: the alpha grid must be symmetric about pi/4 (bounds.alpha lo + hi = pi/2)")
     src = sources if use_symmetry else np.arange(n_alpha)
     cols = [j for j in range(n_alpha) if src[j] == j]
-    tasks = [(float(A[i]), float(AL[j]), preset, dict(params or {}), res, D, convention, volume_mode)
+    # a named preset is passed by name, so each design refines to its tolerance as evaluate_design does
+    # (the same numbers as a sweep job's rows); an explicit grid is evaluated on exactly that grid
+    per_design = resolution if isinstance(resolution, str) else res
+    tasks = [(float(A[i]), float(AL[j]), preset, dict(params or {}), per_design, D, convention, volume_mode)
              for i in range(n_a) for j in cols]
     keys = [(i, j) for i in range(n_a) for j in cols]
     t0 = time.perf_counter()
@@ -164,7 +167,7 @@ def sweep(n_a: int, n_alpha: int, resolution="coarse", preset: str = "default",
                 evaluations.append(out[(i, j)])
             else:
                 key = design_cache_key(make_model(float(A[i]), float(AL[j]), preset=preset, params=params),
-                                       res, D, convention, volume_mode)
+                                       per_design, D, convention, volume_mode)
                 evaluations.append(_mirror(out[(i, int(src[j]))], float(AL[j]), key))
                 mirrored[i, j] = True
     V = np.array([e.volume for e in evaluations]).reshape(n_a, n_alpha)

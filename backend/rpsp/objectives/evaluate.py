@@ -22,13 +22,29 @@ POWER_CHUNK = 8192
 CONVENTIONS = ("twist", "euler")
 VOLUME_MODES = ("4d", "literal")
 #: Bumped whenever this package changes a number; part of every design cache key.
-OBJECTIVES_VERSION = "5"
+OBJECTIVES_VERSION = "6"
 ESTIMATORS = ("supersampled", "centres")
 #: Flood-fill rings of the boundary supersampling: a sampled cell whose sub-points on the side of an unsampled
 #: axis neighbour disagree with that neighbour's centre adds the neighbour, at most this many times over.
 SUPERSAMPLE_RINGS = 1
 #: Relative uncertainty assigned to the interior midpoint (curvature) correction of Γ_pt.
 CURVATURE_UNCERTAINTY = 0.5
+#: A named resolution evaluates λ_pt on a stratified random sample of the workspace's cells (instead of at
+#: every one) once more than LAMBDA_SAMPLE_MIN cells carry weight, sized so that the sample's relative σ of
+#: Γ_pt is about LAMBDA_SAMPLING_SHARE × the preset's tolerance (its 2σ then takes half the tolerance at most);
+#: the pilot that sizes it draws twice in each run of LAMBDA_SUPER cells. See :func:`_stratified_gamma`.
+LAMBDA_SAMPLE_MIN = 1024
+LAMBDA_SAMPLING_SHARE = 0.35
+LAMBDA_SUPER = 64
+LAMBDA_SPLIT = 4
+LAMBDA_SPREAD_FLOOR = 0.1
+#: ... at most LAMBDA_BUDGET × the tolerance (1σ) together with the feasible fractions' term of Γ_pt's σ (so that
+#: 2σ stays within 0.9 × the tolerance where the grid allows); a sample that misses its target by more than
+#: LAMBDA_SLACK is drawn again, Neyman-allocated with its own strata's spreads, up to LAMBDA_ROUNDS samples.
+LAMBDA_BUDGET = 0.45
+LAMBDA_SLACK = 1.15
+LAMBDA_ROUNDS = 3
+LAMBDA_SMOOTH = 2
 #: sub-point o of a cell is +¼ cell on axis d (h, φx, φy, φz) iff _BITS[o, d]
 _BITS = ((np.arange(16)[:, None] >> np.array([3, 2, 1, 0])) & 1).astype(bool)
 #: Angle cells per axis of an orientation slice (:func:`orientation_slice`).
@@ -186,7 +202,8 @@ def _seed(key: str) -> int:
     return int(key[:16], 16)
 
 
-def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed: int):
+def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed: int,
+                 lam_tol: float | None = None, all_centres: bool = False):
     """V_T and Γ_pt with the boundary cells supersampled, and their estimated errors.
 
     Cells: every cell whose feasibility differs from an axis neighbour's is sampled at 2⁴ points, one in each
@@ -205,8 +222,14 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     (a stratum cut by the boundary has variance p(1−p) ≤ ¼ and shows as a discordant edge; measured against
     Monte Carlo references, docs/objectives.md); Γ_pt from the same fraction variances weighted by
     (λ_b − Γ)², the one-point λ sampling (within-cell variance from the neighbours' λ differences, Σ_d Δλ_d²/12)
-    and CURVATURE_UNCERTAINTY × the midpoint correction. Returns (volume, gamma, λ per feasible cell in
-    workspace order, residuals, volume σ, gamma σ, sub-points evaluated)."""
+    and CURVATURE_UNCERTAINTY × the midpoint correction.
+
+    With ``lam_tol`` (a named preset's tolerance) and more than LAMBDA_SAMPLE_MIN weighted cells, λ_pt is
+    evaluated on a stratified random sample of the cells instead (:func:`_stratified_gamma`; V_T and its σ
+    are the same), unless that sample would exceed half the cells. ``all_centres``: λ per feasible cell (at
+    its centre) is computed for the maps even then. Returns (volume, gamma, λ per feasible cell in workspace
+    order or None, residuals, volume σ, gamma σ, sub-points evaluated, every λ evaluated, sampling info or
+    None)."""
     lat = ws.lattice
     F = ws.feasible
     off0 = np.array([lo for lo, _ in ws.box])
@@ -235,12 +258,12 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
         if ring == SUPERSAMPLE_RINGS:
             break
         frontier = np.zeros(Fp.size, dtype=bool)
-        f5 = fs.reshape(-1, 2, 2, 2, 2)
+        bits = _pack16(fs)
         for d in range(4):
             for side in (0, 1):
-                half = np.take(f5, side, axis=d + 1).reshape(len(fs), 8)
+                half = bits & _HALF[d][side]
                 nb = flat + (stride[d] if side else -stride[d])
-                differ = np.where(Fp[nb], ~half.all(axis=1), half.any(axis=1))
+                differ = np.where(Fp[nb], half != _HALF[d][side], half != 0)
                 frontier[nb[differ]] = True
         frontier &= np.pad(np.ones(F.shape, dtype=bool), 1).ravel()  # not into the padding
     flat = np.concatenate(flat_l)
@@ -248,7 +271,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     jit = np.concatenate(jit_l)
     idx = np.stack(np.unravel_index(flat, pshape), axis=1) - 1
     n_sub = fs.size
-    cnt = fs.sum(axis=1)
+    cnt = _POP16[_pack16(fs)].astype(np.int64)
     frac = cnt / 16.0
     centre = Fp[flat]
     # λ: unsampled feasible centres; one random feasible sub-point per sampled cell with any; the centre of a
@@ -256,6 +279,12 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     inner = Fp & ~sampled
     iflat = np.flatnonzero(inner)
     rows = np.flatnonzero(cnt > 0)
+    if lam_tol is not None and len(iflat) + len(rows) > LAMBDA_SAMPLE_MIN:
+        # a stream of its own: where the sample is not taken, the full path's numbers are the grid's
+        out = _stratified_gamma(model, D, convention, unit, np.random.default_rng([seed, 1]), lat, off0, pshape, Fp,
+                                iflat, flat, idx, fs, jit, cnt, rows, offs, step, lam_tol, all_centres, n_sub)
+        if out is not None:
+            return out
     k = np.minimum((rng.random(len(rows)) * cnt[rows]).astype(np.int64), cnt[rows] - 1)
     pick = np.argmax(np.cumsum(fs[rows], axis=1) > k[:, None], axis=1)
     pos = jit[rows] + offs[pick]                     # sampled point's offset from its cell centre (cells)
@@ -284,7 +313,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     cells = float(W.sum())
     volume = cells * unit
     if not cells > 0:
-        return 0.0, float("nan"), lam_cells, resid_all, 0.0, None, n_sub
+        return 0.0, float("nan"), lam_cells, resid_all, 0.0, None, n_sub, lam_all, None
     num = float(np.sum(W[iflat] * L[iflat]) + np.sum(W[flat[rows]] * lam_s))
     # second-order midpoint correction over the unsampled interior: Σ_d f''_d / 24 per cell, f''_d from the
     # cell's λ and its two axis neighbours' (at the neighbour's centre, or at its sampled point, whose offset
@@ -302,12 +331,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
         corr += float(np.nansum(f2)) / 24.0
     gamma = (num + corr) / cells
     # errors: V_T from the discordant sub-cell edges of the sampled cells
-    f5 = fs.reshape(-1, 2, 2, 2, 2)
-    disc = ((f5[:, 0] != f5[:, 1]).reshape(len(fs), -1).sum(axis=1)
-            + (f5[:, :, 0] != f5[:, :, 1]).reshape(len(fs), -1).sum(axis=1)
-            + (f5[:, :, :, 0] != f5[:, :, :, 1]).reshape(len(fs), -1).sum(axis=1)
-            + (f5[..., 0] != f5[..., 1]).reshape(len(fs), -1).sum(axis=1))
-    var_f = disc / 256.0
+    var_f = _fraction_variance(fs)
     vol_sigma = unit * math.sqrt(float(var_f.sum()))
     lb = L[flat]
     lb = np.where(np.isfinite(lb), lb, gamma)
@@ -326,7 +350,192 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     s2 = np.where(m > 0, acc / np.maximum(m, 1), float(np.mean(acc[has] / m[has])) if has.any() else lb ** 2)
     var_num = float(np.sum(var_f * (lb - gamma) ** 2) + np.sum(frac ** 2 * s2 * (cnt > 0)))
     gamma_sigma = math.sqrt(var_num / cells ** 2 + (CURVATURE_UNCERTAINTY * corr / cells) ** 2)
-    return volume, float(gamma), lam_cells, resid_all, vol_sigma, gamma_sigma, n_sub
+    return volume, float(gamma), lam_cells, resid_all, vol_sigma, gamma_sigma, n_sub, lam_all, None
+
+
+def _pack16(fs: np.ndarray) -> np.ndarray:
+    """(n,) uint16 of (n, 16) bools: bit o is sub-point o (a row is two bytes of the flat packing; packbits
+    along axis 1 took ~60× as long)."""
+    return np.packbits(np.ascontiguousarray(fs).reshape(-1), bitorder="little").view("<u2")
+
+
+#: popcount of a uint16; _HALF[d][side]: the bits of the sub-points on ``side`` of axis d (o's bit 3 − d)
+_POP16 = np.array([bin(i).count("1") for i in range(1 << 16)], dtype=np.uint8)
+_HALF = [[np.uint16(sum(1 << o for o in range(16) if _BITS[o, d] == side)) for side in (0, 1)] for d in range(4)]
+
+
+def _fraction_variance(fs: np.ndarray) -> np.ndarray:
+    """Per sampled cell, the variance (cells²) of its feasible fraction: discordant sub-cell edges / 256."""
+    bits = _pack16(fs)
+    disc = np.zeros(len(bits), dtype=np.int64)
+    for d in range(4):  # the edge (o, o + 2^(3 − d)) for each o on the low side of axis d
+        disc += _POP16[(bits ^ (bits >> np.uint16(1 << (3 - d)))) & _HALF[d][0]]
+    return disc / 256.0
+
+
+#: bits[x] spreads the 12 bits of x to every fourth bit (a 4-D Morton code from four coordinates < 4096).
+_SPREAD = np.zeros(4096, dtype=np.int64)
+for _b in range(12):
+    _SPREAD |= ((np.arange(4096) >> _b) & 1) << (4 * _b)
+
+
+def _morton_order(coords: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The order of the cells at (non-negative) ``coords`` along a 4-D Z curve (lexicographic beyond 4096)."""
+    if max(int(c.max()) for c in coords) >= 4096:
+        return np.arange(len(coords[0]))
+    code = (_SPREAD[coords[0]] << 3) | (_SPREAD[coords[1]] << 2) | (_SPREAD[coords[2]] << 1) | _SPREAD[coords[3]]
+    return np.argsort(code, kind="stable")
+
+
+def _runs(n: int, n_runs: int) -> tuple[np.ndarray, np.ndarray]:
+    """[start, end) of ``n_runs`` runs of consecutive items of about equal count covering range(n)."""
+    start = (np.arange(n_runs, dtype=np.int64) * n) // n_runs
+    return start, np.append(start[1:], n)
+
+
+def _stratified_sample(rng, cw: np.ndarray, lam_at, tol: float, grid_var=None):
+    """A stratified random estimate of ∫λ = Σ_c w_c·λ̄_c over a population of cells in a locality order.
+
+    ``cw``: the cells' cumulative weights (n,); ``lam_at(pos)``: λ at one random point of each cell ``pos``
+    (independent draws, each uniform over the cell's feasible part, so that its expectation is λ̄_c);
+    ``tol``: the preset's tolerance (2σ relative); ``grid_var(start, ybar, gamma)``: the variance of ∫λ that
+    the weights themselves add (for the budget; None: 0). A stratum is a run of consecutive cells; a draw
+    picks one of its cells with probability ∝ weight, so that with n_s ≥ 2 draws stratum s of weight W_s
+    contributes W_s·mean(λ) (unbiased) and W_s²·s²_s/n_s to the variance (s²_s the draws' sample
+    variance: an unbiased estimate).
+
+    Allocation (the earlier phases only size the last one, whose draws alone make the estimate): a pilot of
+    two draws in each run of LAMBDA_SUPER cells gives each run's spread σ_S = |λ₁ − λ₂|/√2, smoothed over
+    LAMBDA_SMOOTH runs either side and at least LAMBDA_SPREAD_FLOOR × the mean; the target relative σ is
+    t = min(LAMBDA_SAMPLING_SHARE·tol, √((LAMBDA_BUDGET·tol)² − grid term)) (at least 0.1·tol); the sample has
+    n = (Σ W_S σ_S / (t·Σ W_S λ̄_S))² draws (Neyman allocation), n_S ∝ W_S σ_S of them in run S (≥ 2), a run
+    with n_S ≥ 2·LAMBDA_SPLIT split into LAMBDA_SPLIT strata. A sample whose relative σ misses t by more than
+    LAMBDA_SLACK is drawn afresh, allocated by its own strata's spreads, up to LAMBDA_ROUNDS samples.
+
+    Returns (∫λ estimate, its variance, stratum starts, stratum means, λ draws evaluated, the last sample's
+    λ) or None where the sample would need more than half as many draws as cells."""
+    n_pop = len(cw)
+
+    def draw(start, end, n_s):
+        c0 = np.where(start > 0, cw[np.maximum(start - 1, 0)], 0.0)
+        tot = cw[end - 1] - c0
+        sid = np.repeat(np.arange(len(start)), n_s)
+        u = c0[sid] + rng.random(len(sid)) * tot[sid]
+        pos = np.clip(np.searchsorted(cw, u, side="right"), start[sid], end[sid] - 1)
+        return sid, np.asarray(lam_at(pos), dtype=float), tot
+
+    ps, pe = _runs(n_pop, max(1, n_pop // LAMBDA_SUPER))
+    sid, lam, tot = draw(ps, pe, np.full(len(ps), 2))
+    n_eval = len(lam)
+    y = lam.reshape(-1, 2)
+    ybar = y.mean(axis=1)
+    num_p = float(np.sum(tot * ybar))
+    if not num_p > 0:
+        return None
+    g2 = (grid_var(ps, ybar, num_p / cw[-1]) if grid_var is not None else 0.0) / num_p ** 2
+    t = min(LAMBDA_SAMPLING_SHARE * tol, math.sqrt(max((LAMBDA_BUDGET * tol) ** 2 - g2, (0.1 * tol) ** 2)))
+    sig = np.abs(y[:, 0] - y[:, 1]) / math.sqrt(2.0)
+    win = np.ones(2 * LAMBDA_SMOOTH + 1)  # one pair of draws is a noisy spread: its neighbours' too
+    sig = np.sqrt(np.convolve(sig ** 2, win, mode="same") / np.convolve(np.ones_like(sig), win, mode="same"))
+    sig = np.maximum(sig, LAMBDA_SPREAD_FLOOR * max(float(np.mean(sig)), 1e-300))
+    ws_ = tot * sig
+    n_tot = (float(ws_.sum()) / (t * num_p)) ** 2
+    n_S = np.maximum(2, np.ceil(n_tot * ws_ / ws_.sum())).astype(np.int64)
+    split = (n_S >= 2 * LAMBDA_SPLIT) & (pe - ps >= LAMBDA_SPLIT)
+    parts = np.where(split, LAMBDA_SPLIT, 1)
+    sub = np.repeat(np.arange(len(ps)), parts)
+    k = np.arange(len(sub)) - np.repeat(np.cumsum(parts) - parts, parts)
+    ln = pe[sub] - ps[sub]
+    start = ps[sub] + (k * ln) // parts[sub]
+    end = ps[sub] + ((k + 1) * ln) // parts[sub]
+    n_s = np.maximum(2, -(-n_S[sub] // parts[sub]))
+    for attempt in range(LAMBDA_ROUNDS):
+        if n_s.sum() > n_pop // 2:
+            return None
+        sid, lam, tot = draw(start, end, n_s)
+        n_eval += len(lam)
+        ym = np.bincount(sid, lam, minlength=len(start)) / n_s
+        s2 = np.bincount(sid, (lam - ym[sid]) ** 2, minlength=len(start)) / (n_s - 1)
+        num = float(np.sum(tot * ym))
+        var = float(np.sum(tot ** 2 * s2 / n_s))
+        if not num > 0:
+            return None
+        if math.sqrt(var) / num <= LAMBDA_SLACK * t:
+            break
+        if attempt == LAMBDA_ROUNDS - 1:
+            break
+        sg = np.sqrt(s2)
+        sg = np.maximum(sg, LAMBDA_SPREAD_FLOOR * max(float(np.mean(sg)), 1e-300))
+        wn = tot * sg
+        n_new = (float(wn.sum()) / (t * num)) ** 2 * LAMBDA_SLACK
+        n_s = np.maximum(2, np.ceil(n_new * wn / wn.sum())).astype(np.int64)
+    return num, var, start, ym, n_eval, lam
+
+
+def _stratified_gamma(model, D, convention, unit, rng, lat, off0, pshape, Fp, iflat, flat, idx, fs, jit, cnt, rows,
+                      offs, step, lam_tol, all_centres, n_sub):
+    """Γ_pt from λ_pt at a stratified random sample of the workspace (:func:`_stratified_sample`).
+
+    Population: the unsampled feasible cells (weight 1) and the sampled cells with a feasible sub-point
+    (weight = their feasible fraction), ordered along a 4-D Z curve, so that a run of consecutive cells is a
+    compact block of the lattice. A draw's point is uniform in its cell (an unsampled cell) or one of its
+    feasible sub-points at random (a sampled cell, with its own random shift). No midpoint correction: the
+    points are random within their cells. The feasible fractions' own variance adds Σ var_f·(λ̄_s − Γ)²
+    (λ̄_s: the mean of the cell's stratum), as in the full path. None where the sample would exceed half
+    the cells (then :func:`_supersampled`'s full path evaluates every cell)."""
+    n_i = len(iflat)
+    frac = cnt / 16.0
+    var_f = _fraction_variance(fs)
+    vol_sigma = unit * math.sqrt(float(var_f.sum()))
+    cells = float(n_i + frac.sum())
+    volume = cells * unit
+    pflat = np.concatenate([iflat, flat[rows]])
+    prow = np.concatenate([np.full(n_i, -1, dtype=np.int64), rows])
+    order = _morton_order(np.unravel_index(pflat, pshape))
+    pflat, prow = pflat[order], prow[order]
+    w = np.where(prow < 0, 1.0, frac[np.maximum(prow, 0)])
+    pidx = np.stack(np.unravel_index(pflat, pshape), axis=1) - 1 + off0
+    bpos = np.flatnonzero(prow >= 0)          # the sampled cells' places in the order
+    seen, resid_l = [], []
+
+    def lam_at(pos):
+        r = prow[pos]
+        off = rng.random((len(pos), 4)) - 0.5                 # unsampled cells: uniform in the cell
+        b = r >= 0
+        if b.any():                                           # sampled cells: a random feasible sub-point
+            rb = r[b]
+            k = np.minimum((rng.random(len(rb)) * cnt[rb]).astype(np.int64), cnt[rb] - 1)
+            pick = np.argmax(np.cumsum(fs[rb], axis=1) > k[:, None], axis=1)
+            off[b] = jit[rb] + offs[pick]
+        pm = power_maximum(model, lat.poses(pidx[pos]) + off * step, D=D, convention=convention)
+        lam = pm.lam.copy()
+        good = np.isfinite(lam)
+        if not good.all():  # a pose where λ is undefined: the others' mean
+            lam[~good] = np.mean(lam[good]) if good.any() else 0.0
+        seen.append(lam), resid_l.append(pm.residual)
+        return lam
+
+    def grid_var(start, ym, gamma):
+        s_of = np.searchsorted(start, bpos, side="right") - 1
+        return float(np.sum(var_f[prow[bpos]] * (ym[s_of] - gamma) ** 2))
+
+    out = _stratified_sample(rng, np.cumsum(w), lam_at, lam_tol, grid_var)
+    if out is None:
+        return None
+    num, var, start, ym, n_eval, _ = out
+    gamma = num / cells
+    gamma_sigma = math.sqrt(var + grid_var(start, ym, gamma)) / cells
+    lam_seen = np.concatenate(seen)
+    resid = np.concatenate(resid_l)
+    lam_cells = None
+    if all_centres:  # per-cell λ for maps (keep_workspace): at every feasible cell's centre
+        fc = np.flatnonzero(Fp)
+        pmc = power_maximum(model, lat.poses(np.stack(np.unravel_index(fc, pshape), axis=1) - 1 + off0), D=D,
+                            convention=convention)
+        lam_cells = pmc.lam
+    info = {"n_lambda": int(n_eval), "n_population": int(len(pflat)), "n_strata": int(len(start)),
+            "sampling_rel_sigma": math.sqrt(var) / num}
+    return volume, float(gamma), lam_cells, resid, vol_sigma, gamma_sigma, n_sub, lam_seen, info
 
 
 def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convention: str = "twist",
@@ -340,8 +549,11 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
     A preset name (``"coarse"``, ``"standard"``, ``"fine"``) promises 2σ relative errors of V_T and Γ_pt
     within ``TOLERANCES[name]``: when its grid misses that, the design is re-evaluated on the grids of
     ``REFINEMENT[name]`` in turn (the last is the cost cap) and the first that meets it is returned, else the
-    last with ``tolerance_met=False``; ``resolution`` is the grid used. An explicit ``{"n_h", "n_phi"}`` (or
-    a :class:`Resolution`) is evaluated on exactly that grid (``tolerance``/``tolerance_met`` None).
+    last with ``tolerance_met=False``; ``resolution`` is the grid used. On a workspace of more than
+    LAMBDA_SAMPLE_MIN cells a preset evaluates λ_pt on a stratified random sample of them, sized so that
+    its share of Γ_pt's σ is about LAMBDA_SAMPLING_SHARE × the tolerance (a note gives the poses and that σ,
+    which ``gamma_pt_error`` includes). An explicit ``{"n_h", "n_phi"}`` (or a :class:`Resolution`) is
+    evaluated on exactly that grid with λ_pt at every cell (``tolerance``/``tolerance_met`` None).
 
     An empty workspace is a result (``empty=True`` with ``empty_reason`` and ``infeasibility`` > 0),
     not an error. Bad inputs raise ``ValueError`` naming the limit.
@@ -355,7 +567,8 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
         raise ValueError(f"estimator: must be one of {ESTIMATORS}, got {estimator!r}")
     named = isinstance(resolution, str) and resolution in TOLERANCES and estimator == "supersampled"
     key = design_cache_key(model, resolution if named else res, D, convention, volume_mode, estimator)
-    ev = _evaluate_grid(model, res, D, convention, volume_mode, keep_workspace, estimator, key)
+    lam_tol = TOLERANCES[resolution] if named else None
+    ev = _evaluate_grid(model, res, D, convention, volume_mode, keep_workspace, estimator, key, lam_tol)
     if not named:
         ev.requested_resolution = res.to_dict()
         return ev
@@ -369,7 +582,7 @@ def evaluate_design(model: Model, resolution="standard", D: float = 1.0, convent
         if met is not False:
             break
         tried = nxt
-        nev = _evaluate_grid(model, nxt, D, convention, volume_mode, keep_workspace, estimator, key)
+        nev = _evaluate_grid(model, nxt, D, convention, volume_mode, keep_workspace, estimator, key, lam_tol)
         n_eval += nev.n_evaluated
         if nev.empty and not ev.empty:
             # feasible sub-points found on a coarser grid prove the set non-empty: keep that result
@@ -419,8 +632,9 @@ def _meets(ev: DesignEvaluation, tol: float) -> bool | None:
 
 
 def _evaluate_grid(model: Model, res: Resolution, D: float, convention: str, volume_mode: str,
-                   keep_workspace: bool, estimator: str, key: str) -> DesignEvaluation:
-    """One evaluation on exactly the grid ``res`` (inputs checked by :func:`evaluate_design`)."""
+                   keep_workspace: bool, estimator: str, key: str, lam_tol: float | None = None) -> DesignEvaluation:
+    """One evaluation on exactly the grid ``res`` (inputs checked by :func:`evaluate_design`); ``lam_tol``:
+    the relative σ of Γ_pt a stratified sample of λ_pt may add (None: λ_pt at every cell)."""
     t0 = time.perf_counter()
     ws = feasible_set(model, res)
     lat = ws.lattice
@@ -444,20 +658,27 @@ def _evaluate_grid(model: Model, res: Resolution, D: float, convention: str, vol
                                 kci_max=kmax, empty=True, empty_reason=reason, infeasibility=float(infeas),
                                 wall_s=time.perf_counter() - t0,
                                 workspace=ws if keep_workspace else None, **common)
-    q = ws.feasible_poses()
-    n = q.shape[0]
+    n = ws.n_feasible
+    rows_h = np.flatnonzero(ws.feasible.reshape(ws.feasible.shape[0], -1).any(axis=1)) + ws.box[0][0]
+    h_range = (float(lat.h(rows_h[0])), float(lat.h(rows_h[-1])))
     unit = lat.cell_volume if volume_mode == "4d" else lat.dphi ** 3
     v_err = g_err = None
     n_sub = 0
     if estimator == "centres":
-        pm = power_maximum(model, q, D=D, convention=convention)
+        pm = power_maximum(model, ws.feasible_poses(), D=D, convention=convention)
         lam, resid = pm.lam, pm.residual
+        lam_seen = lam
         volume = n * unit
         gamma = float(np.mean(lam))
     else:
-        volume, gamma, lam, resid, v_err, g_err, n_sub = _supersampled(
-            model, ws, D, convention, unit, _seed(hashlib.sha256(f"{model.cache_key()}|{res.n_h}x{res.n_phi}".encode()).hexdigest()))
+        volume, gamma, lam, resid, v_err, g_err, n_sub, lam_seen, info = _supersampled(
+            model, ws, D, convention, unit, _seed(hashlib.sha256(f"{model.cache_key()}|{res.n_h}x{res.n_phi}".encode()).hexdigest()),
+            lam_tol=lam_tol, all_centres=keep_workspace)
         common["n_evaluated"] = ws.n_evaluated + n_sub
+        if info is not None:
+            common["notes"].append(
+                f"λ_pt on a stratified sample: {info['n_lambda']:,} poses over {info['n_population']:,} cells "
+                f"({info['n_strata']:,} strata), ±{info['sampling_rel_sigma']:.2%} (1σ) of Γ_pt from sampling")
         if not volume > 0:
             # every feasible centre is a boundary cell none of whose 2⁴ sub-points is feasible: the set is
             # thinner than this lattice resolves (e.g. a KCI-limited sliver); a result, not 1/0
@@ -469,9 +690,9 @@ def _evaluate_grid(model: Model, res: Resolution, D: float, convention: str, vol
                                     wall_s=time.perf_counter() - t0,
                                     workspace=ws if keep_workspace else None, **common)
     return DesignEvaluation(volume=float(volume), inv_volume=1.0 / volume, gamma_pt=gamma, n_feasible=n,
-                            h_range=(float(q[:, 0].min()), float(q[:, 0].max())), kci_max=ws.kci_max,
+                            h_range=h_range, kci_max=ws.kci_max,
                             empty=False, empty_reason=None, infeasibility=0.0, wall_s=time.perf_counter() - t0,
-                            lambda_max=float(lam.max()), lambda_min=float(lam.min()),
+                            lambda_max=float(lam_seen.max()), lambda_min=float(lam_seen.min()),
                             max_residual=float(resid.max()), volume_error=v_err, gamma_pt_error=g_err,
                             workspace=ws if keep_workspace else None, lam=lam if keep_workspace else None,
                             **common)

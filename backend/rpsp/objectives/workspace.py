@@ -178,21 +178,37 @@ def evaluate_grid(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]) -> t
     return b.geo.reshape(shape), b.feasible.reshape(shape), b.kci.reshape(shape).astype(np.float32)
 
 
+def evaluate_grid_top(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]
+                      ) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """(geo, feasible, largest KCI over geo or None) of :func:`evaluate_grid` without its KCI array: compiled,
+    the exact KCI only where its bounds leave a decision or the largest open (``rpsp._fast.grid_feasible``;
+    the same geo, feasible and largest KCI, float32-rounded as the array's)."""
+    ii, jj, ll, kk = (np.asarray(a, dtype=np.int64) for a in axes)
+    if _fast.HAVE_NUMBA:
+        g, f, top = _fast.grid_feasible(model, lat.h(ii), lat.phi_xy(jj), lat.phi_xy(ll), lat.phi_z(kk))
+        return g, f, None if top is None else float(np.float32(top))
+    g, f, k = evaluate_grid(model, lat, axes)
+    return g, f, float(np.nanmax(k[g])) if g.any() else None
+
+
+def _top(a: float | None, b: float | None) -> float | None:
+    return b if a is None else (a if b is None else max(a, b))
+
+
 def _evaluate_box(model: Model, lat: Lattice, box, prev=None):
-    """(geo, feasible, kci, points evaluated) on ``box``; with ``prev`` = (old box ⊆ box, its arrays) only
-    box \\ old is evaluated, as at most 8 slabs: slab (d, side) = old extent on the axes before d, the part
-    of box outside old on axis d, box's extent on the axes after d."""
+    """(geo, feasible, largest KCI over geo or None, points evaluated) on ``box``; with ``prev`` = (old box ⊆
+    box, its arrays and largest KCI) only box \\ old is evaluated, as at most 8 slabs: slab (d, side) = old
+    extent on the axes before d, the part of box outside old on axis d, box's extent on the axes after d."""
     box = [tuple(x) for x in box]
     if prev is None:
-        g, f, k = evaluate_grid(model, lat, tuple(np.arange(lo, hi) for lo, hi in box))
-        return g, f, k, g.size
-    obox, og, of, ok = prev
+        g, f, top = evaluate_grid_top(model, lat, tuple(np.arange(lo, hi) for lo, hi in box))
+        return g, f, top, g.size
+    obox, og, of, top = prev
     shape = tuple(hi - lo for lo, hi in box)
     geo = np.zeros(shape, dtype=bool)
     feas = np.zeros(shape, dtype=bool)
-    kci = np.full(shape, np.nan, dtype=np.float32)
     core = tuple(slice(olo - lo, ohi - lo) for (lo, _), (olo, ohi) in zip(box, obox))
-    geo[core], feas[core], kci[core] = og, of, ok
+    geo[core], feas[core] = og, of
     n = 0
     for d in range(4):
         for lo_d, hi_d in ((box[d][0], obox[d][0]), (obox[d][1], box[d][1])):
@@ -201,11 +217,12 @@ def _evaluate_box(model: Model, lat: Lattice, box, prev=None):
             ext = [obox[e] if e < d else ((lo_d, hi_d) if e == d else box[e]) for e in range(4)]
             if any(hi <= lo for lo, hi in ext):
                 continue
-            g, f, k = evaluate_grid(model, lat, tuple(np.arange(lo, hi) for lo, hi in ext))
+            g, f, t = evaluate_grid_top(model, lat, tuple(np.arange(lo, hi) for lo, hi in ext))
             sl = tuple(slice(lo - b0, hi - b0) for (lo, hi), (b0, _) in zip(ext, box))
-            geo[sl], feas[sl], kci[sl] = g, f, k
+            geo[sl], feas[sl] = g, f
+            top = _top(top, t)
             n += g.size
-    return geo, feas, kci, n
+    return geo, feas, top, n
 
 
 def probe_violations(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]):
@@ -241,11 +258,22 @@ class Workspace:
     box: tuple[tuple[int, int], ...] | None       # evaluated index box [lo, hi) per axis (None if empty)
     geo: np.ndarray | None                         # box-shaped bool: every constraint but KCI
     feasible: np.ndarray | None                    # box-shaped bool: every constraint
-    kci: np.ndarray | None                         # box-shaped float32 (NaN where not geo)
+    kci_top: float | None = None                   # the largest KCI over geo (float32-rounded), None if no geo
+    model: Model | None = field(default=None, repr=False)  # for :attr:`kci`, computed on first use
     n_evaluated: int = 0
     grow_steps: int = 0
     probe_best: dict | None = None                  # closest probe pose to geometric feasibility if empty
     notes: list[str] = field(default_factory=list)
+    _kci: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def kci(self) -> np.ndarray | None:
+        """Box-shaped float32 KCI (NaN where not geo; None if empty), computed on first use: the evaluation
+        needs only its largest value (:attr:`kci_max`), which the lattice kernel finds without it."""
+        if self._kci is None and self.box is not None and self.model is not None:
+            _, _, self._kci = evaluate_grid(self.model, self.lattice,
+                                            tuple(np.arange(lo, hi) for lo, hi in self.box))
+        return self._kci
 
     @property
     def n_feasible(self) -> int:
@@ -259,7 +287,7 @@ class Workspace:
     def kci_max(self) -> float | None:
         if self.geo is None or not self.geo.any():
             return None
-        return float(np.nanmax(self.kci[self.geo]))
+        return self.kci_top if self.kci_top is not None else float(np.nanmax(self.kci[self.geo]))
 
     def boundary_cells(self) -> np.ndarray:
         """Box-shaped mask of the cells whose feasibility differs from one of their 8 axis neighbours."""
@@ -339,22 +367,47 @@ MAX_PROBE_POINTS = 60_000_000
 PROBE_CHUNK = 2_000_000
 
 
-def _probe_report(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...]) -> dict:
+def _probe_chunk_layers(axes: tuple[np.ndarray, ...]) -> int:
+    """φz layers per chunk of the probe report (PROBE_CHUNK cells)."""
+    return max(1, PROBE_CHUNK // max(1, len(axes[0]) * len(axes[1]) * len(axes[2])))
+
+
+def _probe_report(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...], stats=None) -> dict:
     """The closest probe pose to geometric feasibility and the violation counts, over the product of
-    ``axes``, in chunks along φz so that memory stays bounded (~0.25 GB) whatever the box."""
-    per_k = max(1, len(axes[0]) * len(axes[1]) * len(axes[2]))
-    step = max(1, PROBE_CHUNK // per_k)
+    ``axes``: the first pose of least violation measure in the order of chunks of PROBE_CHUNK cells along φz
+    (C order within a chunk). Compiled, one kernel keeps per chunk only its least violation (``stats``: the
+    last four values of :func:`rpsp._fast.probe_report` when the probe pass already ran it); the numpy path
+    evaluates chunk by chunk so that memory stays bounded (~0.25 GB) whatever the box."""
+    step = _probe_chunk_layers(axes)
     best = None
     counts = np.zeros(len(CONSTRAINT_NAMES), dtype=np.int64)
     n = 0
+    if _fast.HAVE_NUMBA:
+        if stats is None:
+            stats = _fast.probe_report(model, lat.h(axes[0]), lat.phi_xy(axes[1]), lat.phi_xy(axes[2]),
+                                       lat.phi_z(axes[3]), step, geo_first=False)[1:]
+        c7, best_v, best_at, best_V = stats
+        counts[:GEO] += c7
+        n = len(axes[0]) * len(axes[1]) * len(axes[2]) * len(axes[3])
+        for c in range(len(best_v)):
+            if best is None or best_v[c] < best["violation"]:
+                i, j, l, kk = (int(x) for x in best_at[c])
+                best = {"violation": float(best_v[c]),
+                        "q": [float(lat.h(axes[0][i])), float(lat.phi_xy(axes[1][j])),
+                              float(lat.phi_xy(axes[2][l])), float(lat.phi_z(axes[3][kk]))],
+                        "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, list(best_V[c]) + [False]) if v]}
+        best.update(counts={nm: int(c) for nm, c in zip(CONSTRAINT_NAMES, counts)}, n_probe=int(n))
+        return best
     for s0 in range(0, len(axes[3]), step):
-        q_p, violated, violation = probe_violations(model, lat, axes[:3] + (axes[3][s0:s0 + step],))
+        ax = axes[:3] + (axes[3][s0:s0 + step],)
+        q_p, violated, violation = probe_violations(model, lat, ax)
         counts += violated.sum(axis=0)
         n += len(q_p)
         k = int(np.argmin(violation))
+        qk, vk = q_p[k].tolist(), list(violated[k])
         if best is None or violation[k] < best["violation"]:
-            best = {"violation": float(violation[k]), "q": q_p[k].tolist(),
-                    "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, violated[k]) if v]}
+            best = {"violation": float(violation[k]), "q": qk,
+                    "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, vk) if v]}
     best.update(counts={nm: int(c) for nm, c in zip(CONSTRAINT_NAMES, counts)}, n_probe=int(n))
     return best
 
@@ -371,8 +424,8 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
     stride = probe_stride(res)
     n_eval = 0
     found = None
-    best = None
-    for st, off in ((stride, stride // 2), (max(1, stride // 2), 0)):
+    empty_passes = []  # (axes, compiled report or None) of the passes that found nothing
+    for pass_no, (st, off) in enumerate(((stride, stride // 2), (max(1, stride // 2), 0))):
         axes = _probe_axes(nominal, st, off)
         n_probe = int(np.prod([len(a) for a in axes], dtype=np.int64))
         if n_probe > MAX_PROBE_POINTS:
@@ -381,33 +434,47 @@ def feasible_set(model: Model, resolution="standard") -> Workspace:
                 f"the lattice cell is 2·gamma_max/n_phi = {lat.dphi:.3g} rad, so probing the φz range "
                 f"±(π/2 + gamma_max) takes {n_probe:,} cells, over the cap MAX_PROBE_POINTS = "
                 f"{MAX_PROBE_POINTS:,}; use a coarser resolution or a larger gamma_max")
-        pgeo, _, _ = evaluate_grid(model, lat, axes)
+        stats = None
+        if _fast.HAVE_NUMBA and (pass_no == 1 or st == 1):
+            # the last pass: geometric feasibility and the violation report in one kernel (a design it
+            # finds empty needs the report; the pass before it costs a sixteenth of it at most)
+            pgeo, *stats = _fast.probe_report(model, lat.h(axes[0]), lat.phi_xy(axes[1]), lat.phi_xy(axes[2]),
+                                              lat.phi_z(axes[3]), _probe_chunk_layers(axes))
+        elif _fast.HAVE_NUMBA:  # where the poses meeting every constraint but KCI are: no KCI needed
+            pgeo = _fast.grid_geo(model, lat.h(axes[0]), lat.phi_xy(axes[1]), lat.phi_xy(axes[2]),
+                                  lat.phi_z(axes[3]))
+        else:
+            pgeo, _, _ = evaluate_grid(model, lat, axes)
         n_eval += pgeo.size
         if pgeo.any():
             hit = np.argwhere(pgeo)
             found = (np.stack([axes[d][hit[:, d]] for d in range(4)], axis=1), st)
             break
-        # nothing geometrically feasible: the closest probe pose and its violations, for the report
-        rep = _probe_report(model, lat, axes)
-        if best is None or rep["violation"] < best["violation"]:
-            best = rep
+        empty_passes.append((axes, stats))
         if st == 1:
             break
     if found is None:
-        return Workspace(lattice=lat, box=None, geo=None, feasible=None, kci=None, n_evaluated=n_eval, probe_best=best)
+        # nothing geometrically feasible: the closest probe pose and its violations, for the report (the
+        # first pass's unless the last pass found a pose of smaller violation)
+        best = None
+        for axes, stats in empty_passes:
+            rep = _probe_report(model, lat, axes, stats)
+            if best is None or rep["violation"] < best["violation"]:
+                best = rep
+        return Workspace(lattice=lat, box=None, geo=None, feasible=None, n_evaluated=n_eval, probe_best=best)
     gi, st = found
     box = [[int(gi[:, d].min()) - st, int(gi[:, d].max()) + st + 1] for d in range(4)]
     box[0][0] = max(box[0][0], lat.i_min)
     for d in (1, 2):
         box[d] = [max(box[d][0], 0), min(box[d][1], lat.n_phi)]
     grow = 0
-    prev = None  # (box, geo, feas, kci) of the last evaluation: a grown box evaluates only its new slabs
+    prev = None  # (box, geo, feas, largest KCI) of the last evaluation: a grown box evaluates its new slabs
     while True:
-        geo, feas, kci, n_new = _evaluate_box(model, lat, box, prev)
-        prev = (tuple(tuple(x) for x in box), geo, feas, kci)
+        geo, feas, top, n_new = _evaluate_box(model, lat, box, prev)
+        prev = (tuple(tuple(x) for x in box), geo, feas, top)
         n_eval += n_new
-        ws = Workspace(lattice=lat, box=tuple(tuple(x) for x in box), geo=geo, feasible=feas, kci=kci,
-                       n_evaluated=n_eval, grow_steps=grow)
+        ws = Workspace(lattice=lat, box=tuple(tuple(x) for x in box), geo=geo, feasible=feas, kci_top=top,
+                       model=model, n_evaluated=n_eval, grow_steps=grow)
         faces = ws.touches_faces()
         if not any(faces.values()):
             return ws

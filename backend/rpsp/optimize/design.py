@@ -33,6 +33,14 @@ def _field(ev: Any, name: str):
     return ev[name] if isinstance(ev, Mapping) else getattr(ev, name)
 
 
+def _optional(ev: Any, name: str):
+    return ev.get(name) if isinstance(ev, Mapping) else getattr(ev, name, None)
+
+
+#: what :attr:`DesignProblem.errors` keeps of each evaluated design (the objectives' error bars)
+ERROR_FIELDS = ("volume_error", "gamma_pt_error", "tolerance_met")
+
+
 def _evaluate_designs(preset: str, params: Mapping[str, Any] | None, resolution: Any,
                       designs: Sequence[tuple[float, float]]) -> list:
     """Evaluate designs in this process (also the process-pool worker; module level so it pickles)."""
@@ -59,6 +67,9 @@ class DesignProblem(PoolOwner, Problem):
         self.params = dict(params or {})
         self.resolution = resolution
         self.evaluate_fn = evaluate_fn
+        #: ``{(a, alpha): {"volume_error", "gamma_pt_error", "tolerance_met"}}`` of every non-empty design
+        #: evaluated so far (the front's error bars, without evaluating it again)
+        self.errors: dict[tuple[float, float], dict] = {}
         self._set_processes(processes)
         bounds = dict(DEFAULT_BOUNDS if bounds is None else bounds)
         unknown = sorted(set(bounds) - set(VAR_NAMES))
@@ -120,6 +131,7 @@ class DesignProblem(PoolOwner, Problem):
                 if not all(math.isfinite(v) for v in f):
                     raise ValueError(f"design {designs[i]}: non-empty workspace with non-finite objectives {f}")
                 F[i] = f
+                self.errors[designs[i]] = {k: _optional(ev, k) for k in ERROR_FIELDS}
             G[i, 0] = infeas
         return F, G
 

@@ -44,7 +44,7 @@ PLACEHOLDER = EMPTY_OBJECTIVES[0]
 DEFAULT_OBJECTIVES = ("inv_volume", "gamma_pt")
 #: the fields of a design's evaluation a row keeps
 EVALUATION_FIELDS = ("inv_volume", "gamma_pt", "volume", "n_feasible", "kci_max", "empty", "empty_reason",
-                     "infeasibility")
+                     "infeasibility", "volume_error", "gamma_pt_error", "tolerance_met")
 #: default hypervolume reference of the objectives that have one independent of the job
 _HV_REF = {"inv_volume": 200.0, "gamma_pt": 20.0, "margin": 0.0}
 

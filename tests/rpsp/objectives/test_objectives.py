@@ -423,6 +423,56 @@ def test_compiled_probe_violations_equal_the_numpy_measure(a, alpha):
     assert (viol > 0).sum() > 100
 
 
+def _report_from_arrays(m, lat, axes, chunk):
+    """The probe report as it was computed before issue 16: grid_violations' per-pose arrays per chunk of
+    ``chunk`` φz layers, np.argmin per chunk, the first chunk of least violation."""
+    from rpsp import _fast
+    from rpsp.kinematics import CONSTRAINT_NAMES
+    best, counts, n = None, np.zeros(7, dtype=np.int64), 0
+    for s0 in range(0, len(axes[3]), chunk):
+        ax = axes[:3] + (axes[3][s0:s0 + chunk],)
+        V7, viol = _fast.grid_violations(m, lat.h(ax[0]), lat.phi_xy(ax[1]), lat.phi_xy(ax[2]), lat.phi_z(ax[3]))
+        counts += V7.sum(axis=0)
+        n += len(viol)
+        k = int(np.argmin(viol))
+        i, j, l, kk = np.unravel_index(k, tuple(len(a) for a in ax))
+        if best is None or viol[k] < best["violation"]:
+            best = {"violation": float(viol[k]), "q": [float(lat.h(ax[0][i])), float(lat.phi_xy(ax[1][j])),
+                                                        float(lat.phi_xy(ax[2][l])), float(lat.phi_z(ax[3][kk]))],
+                    "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, list(V7[k]) + [False]) if v]}
+    best.update(counts={nm: int(c) for nm, c in zip(CONSTRAINT_NAMES, list(counts) + [0])}, n_probe=n)
+    return best
+
+
+@pytest.mark.parametrize("a, alpha, gamma", [(1.5, 1.5, None), (1.2, 0.8, None), (1.464, 0.325, None),
+                                             (0.83, 0.46, 0.05)])
+@pytest.mark.parametrize("chunk_cells", [None, 10_000])
+def test_the_one_kernel_probe_report_is_the_per_pose_arrays_report(monkeypatch, a, alpha, gamma, chunk_cells):
+    """The probe report of an empty design comes from one kernel that keeps per chunk only its least
+    violation and evaluates the measure only where an arccos-free lower bound does not rule a pose out; it is
+    the report of the per-pose arrays exactly (pose, excess, violated constraints, counts), in one chunk or
+    in many. A design with a geometrically feasible pose gets from it the grid kernel's geo."""
+    from rpsp import _fast
+    from rpsp.objectives import workspace as w
+    if not _fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if chunk_cells:
+        monkeypatch.setattr(w, "PROBE_CHUNK", chunk_cells)
+    m = make_model(a, alpha, params=None if gamma is None else {"gamma_max": gamma})
+    lat = w.Lattice.for_model(m, resolve_resolution(COARSE))
+    for st, off in ((2, 1), (1, 0)):
+        axes = w._probe_axes(lat.nominal_box(), st, off)
+        got = w._probe_report(m, lat, axes)
+        assert got == _report_from_arrays(m, lat, axes, w._probe_chunk_layers(axes)), (st, got)
+    ok = make_model(0.83, 0.46)  # a workspace: geo as the grid kernel's, from any pose on
+    lat = w.Lattice.for_model(ok, resolve_resolution(COARSE))
+    axes = w._probe_axes(lat.nominal_box(), 1, 0)
+    f = (lat.h(axes[0]), lat.phi_xy(axes[1]), lat.phi_xy(axes[2]), lat.phi_z(axes[3]))
+    geo = _fast.probe_report(ok, *f, 7)[0]
+    assert geo.any() and np.array_equal(geo, _fast.grid_constraints(ok, *f)[0])
+    assert np.array_equal(_fast.grid_geo(ok, *f), geo)
+
+
 def test_a_sliver_thinner_than_the_grid_is_an_empty_result_not_a_division_by_zero():
     """Regression (found by the optimiser benchmark): (0.879, 0.820) with the KCI filter has 4 feasible cell
     centres at `coarse` but no feasible sub-point, so the supersampled V_T is 0; 1/V_T raised

@@ -53,3 +53,46 @@ def test_chunked_lambda_nan_where_the_tensor_is_not_finite_and_bad_input():
         maximise_power_at(m, q, backend="fortran")
     with pytest.raises(ValueError, match="q: must have shape"):
         maximise_power_at(m, np.zeros((3, 3)))
+
+
+def test_restart_list_falls_back_to_every_direction_when_the_search_values_overstate_the_maximum():
+    """The compiled maximiser lists restart candidates while it scans for the argmax (above restart_ratio ×
+    the running maximum of the search values |P_k|); that list is complete above restart_ratio × the best
+    refined maximum only if the refinement did not end below the search's largest value. When it did (P's
+    rounding, or here search values inflated 1.5×), it scans every direction. Then it still returns a
+    maximum: at least the maximiser's own value without the inflation, stationary, and ≥ a dense search."""
+    if not _fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    from rpsp._fast import power as fp
+    from rpsp.objectives.power import _monomial_matrix, _neighbours, monomial_coefficients, search_directions
+
+    m = make_model(0.5, math.pi / 4, params=NOKCI)
+    q = feasible_set(m, "coarse").feasible_poses()[:300]
+    S = np.ascontiguousarray(leg_power_tensor(m, q), dtype=float)
+    U, M, NB = search_directions(), _monomial_matrix(), _neighbours()
+    C = np.ascontiguousarray(monomial_coefficients(S))
+    ref = maximise_power(S)
+
+    def run(PK):
+        lam, nu, res = np.empty(len(S)), np.empty((len(S), 4)), np.empty(len(S))
+        iters = np.zeros(1, dtype=np.int64)
+        fp._maximise_kernel(S, C, U, np.ascontiguousarray(PK), NB, 3, 1e-10, 50, math.cos(0.5), 0.75, lam, nu,
+                            res, iters)
+        return lam, nu, res
+
+    lam0, _, _ = run(C @ M)
+    assert np.array_equal(lam0, ref.lam)  # the kernel called directly is the public path
+    lam, nu, res = run(1.5 * (C @ M))
+    # the fall-back ran: the refined maximum is below the inflated search maximum at every pose
+    assert np.all(lam < (1 - 1e-12) * 1.5 * np.abs(C @ M).max(axis=1))
+    assert np.all(lam >= ref.lam * (1 - 1e-12))  # more restarts can only find more
+    assert np.mean(np.isclose(lam, ref.lam, rtol=1e-12, atol=0)) > 0.95
+    assert np.all(res < 1e-7)
+    assert np.allclose(np.linalg.norm(nu, axis=1), 1.0, rtol=1e-12)
+    P_nu = np.einsum("nijk,ni,nj,nk->n", S, nu, nu, nu)
+    assert np.allclose(P_nu, lam, rtol=1e-10, atol=0)
+    rng = np.random.default_rng(7)
+    dense = rng.normal(size=(20_000, 4))
+    dense /= np.linalg.norm(dense, axis=1, keepdims=True)
+    Pd = np.abs(np.einsum("nijk,di,dj,dk->nd", S[:40], dense, dense, dense)).max(axis=1)
+    assert np.all(lam[:40] >= Pd * (1 - 1e-9))
