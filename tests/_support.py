@@ -27,3 +27,20 @@ def assert_close(actual, expected, rtol: float = 1e-12, atol: float = 0.0, what:
         raise AssertionError(
             f"{what or 'values'}: {int(bad.sum())} of {int(ok.sum())} elements outside atol={atol:g} rtol={rtol:g}; "
             f"worst at {i}: {a[i]!r} vs {e[i]!r}; max rel error {float(np.max(err / scale)):.3g}")
+
+
+def wait_job(client, job_id: str, timeout: float = 120.0, seen: list | None = None, poll: float = 0.05) -> dict:
+    """Poll ``GET /api/v1/jobs/{job_id}`` on ``client`` (a TestClient or an httpx client with a base URL) until
+    the job is no longer queued or running; returns its record. ``seen`` collects each poll's progress."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    j: dict = {}
+    while time.monotonic() < deadline:
+        j = client.get(f"/api/v1/jobs/{job_id}").json()
+        if seen is not None:
+            seen.append(j["progress"])
+        if j["status"] not in ("queued", "running"):
+            return j
+        time.sleep(poll)
+    raise AssertionError(f"job did not finish within {timeout} s: {j}")

@@ -90,6 +90,16 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
 
+#: the error bars of an evaluated design, one description wherever a response carries them
+VolumeError = Annotated[float | None, Field(description="Estimated error of V_T: one standard deviation, "
+                                                        "absolute (m·rad³); null when empty.")]
+GammaPtError = Annotated[float | None, Field(description="Estimated error of Γ_pt: one standard deviation, "
+                                                         "absolute (W); null when empty.")]
+VolumeRelError = Annotated[float | None, Field(description="volume_error / V_T (1, one standard deviation).")]
+GammaPtRelError = Annotated[float | None, Field(description="gamma_pt_error / Γ_pt (1, one standard "
+                                                            "deviation).")]
+
+
 class Response(BaseModel):
     """Responses: every field is declared (``additionalProperties: false`` in the document), so a field
     added to a result without a declaration fails validation and the contract tests."""
@@ -170,13 +180,10 @@ class Evaluation(Response):
                                                          "maximiser (W), a convergence check.")
     n_evaluated: int = Field(..., description="Poses evaluated (lattice cells and sub-points).")
     notes: list[str] = Field(..., description="Remarks of the core on this evaluation (e.g. a grown box).")
-    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
-                                                         "absolute (m·rad³); null when empty.")
-    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
-                                                           "absolute (W); null when empty.")
-    volume_rel_error: float | None = Field(None, description="volume_error / V_T (1, one standard deviation).")
-    gamma_pt_rel_error: float | None = Field(None, description="gamma_pt_error / Γ_pt (1, one standard "
-                                                               "deviation).")
+    volume_error: VolumeError = None
+    gamma_pt_error: GammaPtError = None
+    volume_rel_error: VolumeRelError = None
+    gamma_pt_rel_error: GammaPtRelError = None
     tolerance: float | None = Field(None, description="A named resolution's promise (1): 2σ relative errors of "
                                                       "V_T and Γ_pt at most this (coarse 0.03, standard 0.01, "
                                                       "fine 0.003); null for an explicit grid.")
@@ -554,10 +561,8 @@ class ParetoPoint(Response):
     inv_volume: float = Field(..., description="1/V_T (1/(m·rad³)); an N-variable job's at final_resolution "
                                                "(the search's when the workspace is empty there).")
     gamma_pt: float = Field(..., description="Γ_pt (W); as inv_volume.")
-    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
-                                                         "absolute (m·rad³); null when empty.")
-    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
-                                                           "absolute (W); null when empty.")
+    volume_error: VolumeError = None
+    gamma_pt_error: GammaPtError = None
     tolerance_met: bool | None = Field(None, description="Whether the resolution's tolerance was met (see "
                                                          "Evaluation); null for an explicit grid.")
     variables: dict[str, float] | None = Field(None, description="N-variable job: the design's variable values.")
@@ -594,13 +599,10 @@ class SpecRow(Response):
     empty: bool | None = Field(None, description="True when the workspace is empty.")
     empty_reason: str | None = Field(None, description="Why the workspace is empty.")
     infeasibility: float | None = Field(None, description="0 when non-empty; > 0 for an empty workspace.")
-    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
-                                                         "absolute (m·rad³); null when empty.")
-    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
-                                                           "absolute (W); null when empty.")
-    volume_rel_error: float | None = Field(None, description="volume_error / V_T (1, one standard deviation).")
-    gamma_pt_rel_error: float | None = Field(None, description="gamma_pt_error / Γ_pt (1, one standard "
-                                                               "deviation).")
+    volume_error: VolumeError = None
+    gamma_pt_error: GammaPtError = None
+    volume_rel_error: VolumeRelError = None
+    gamma_pt_rel_error: GammaPtRelError = None
     tolerance: float | None = Field(None, description="The named resolution's promise (1): 2σ relative errors "
                                                       "of V_T and Γ_pt at most this; null for an explicit grid.")
     tolerance_met: bool | None = Field(None, description="Whether the tolerance was met (refined up to the "
@@ -625,13 +627,10 @@ class DesignRow(Response):
                                                  "failed.")
     empty_reason: str | None = Field(None, description="Why the workspace is empty.")
     infeasibility: float | None = Field(None, description="0 when non-empty; > 0 for an empty workspace.")
-    volume_error: float | None = Field(None, description="Estimated error of V_T: one standard deviation, "
-                                                         "absolute (m·rad³); null when empty.")
-    gamma_pt_error: float | None = Field(None, description="Estimated error of Γ_pt: one standard deviation, "
-                                                           "absolute (W); null when empty.")
-    volume_rel_error: float | None = Field(None, description="volume_error / V_T (1, one standard deviation).")
-    gamma_pt_rel_error: float | None = Field(None, description="gamma_pt_error / Γ_pt (1, one standard "
-                                                               "deviation).")
+    volume_error: VolumeError = None
+    gamma_pt_error: GammaPtError = None
+    volume_rel_error: VolumeRelError = None
+    gamma_pt_rel_error: GammaPtRelError = None
     tolerance: float | None = Field(None, description="The named resolution's promise (1): 2σ relative errors "
                                                       "of V_T and Γ_pt at most this; null for an explicit grid.")
     tolerance_met: bool | None = Field(None, description="Whether the tolerance was met (refined up to the "

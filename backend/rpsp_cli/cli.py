@@ -363,19 +363,24 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
-def _spec_file(path: str) -> dict:
+def _json_file(path: str, option: str):
+    """The JSON value in the file ``path`` given to ``option`` (a UsageError naming both when it cannot be read)."""
     try:
         with open(path) as fh:
             text = fh.read()
     except OSError as exc:
-        raise UsageError("--spec", f"cannot read {path!r} ({exc.strerror or exc})") from None
+        raise UsageError(option, f"cannot read {path!r} ({exc.strerror or exc})") from None
     try:
-        spec = json.loads(text)
+        return json.loads(text)
     except ValueError as exc:
-        raise UsageError("--spec", f"{path!r} is not valid JSON ({exc})") from None
+        raise UsageError(option, f"{path!r} is not valid JSON ({exc})") from None
+
+
+def _spec_file(path: str, option: str = "--spec") -> dict:
+    spec = _json_file(path, option)
     if not isinstance(spec, dict):
-        raise UsageError("--spec", f"{path!r} must hold a JSON object (envelope, duty_cycles, limits), got "
-                                   f"{type(spec).__name__}")
+        raise UsageError(option, f"{path!r} must hold a JSON object (envelope, duty_cycles, limits), got "
+                                 f"{type(spec).__name__}")
     return spec
 
 
@@ -444,18 +449,59 @@ def cmd_check(args) -> int:
     return 0
 
 
+def _n_variable_fields(args) -> dict:
+    """The N-variable fields of an optimize job (docs/specs.md): ``--job FILE`` (a JSON object with any of
+    variables, objectives, spec, final_resolution, hv_ref), then ``--variable NAME=LO:HI`` (repeatable),
+    ``--objectives a,b,c``, ``--spec FILE`` and ``--final-resolution`` over it."""
+    fields: dict = {}
+    if args.job:
+        extra = _json_file(args.job, "--job")
+        if not isinstance(extra, dict):
+            raise UsageError("--job", "must hold a JSON object (the optimize job's N-variable fields)")
+        unknown = sorted(set(extra) - N_VARIABLE_FIELDS)
+        if unknown:
+            raise UsageError("--job", f"unknown field(s) {', '.join(unknown)}; it may hold "
+                                      f"{', '.join(sorted(N_VARIABLE_FIELDS))}")
+        fields.update(extra)
+    for text in args.variable or []:
+        name, sep, rng = text.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            if not (sep and sep2 and name.strip()):
+                raise ValueError
+            bounds = [float(lo), float(hi)]
+        except ValueError:
+            raise UsageError("--variable", f"{text!r} is not NAME=LO:HI (e.g. a=0.4:1.0)") from None
+        fields.setdefault("variables", {})[name.strip()] = bounds
+    if args.objectives:
+        fields["objectives"] = [o.strip() for o in args.objectives.split(",") if o.strip()]
+    if args.spec:
+        fields["spec"] = _spec_file(args.spec)
+    if args.final_resolution is not None:
+        fields["final_resolution"] = args.final_resolution
+    return fields
+
+
+#: what ``rpsp optimize --job FILE`` may hold
+N_VARIABLE_FIELDS = {"variables", "objectives", "spec", "final_resolution", "hv_ref"}
+
+
 def cmd_optimize(args) -> int:
     """An optimize job (``POST /api/v1/jobs``, kind optimize) run here, with a bar over the iterations."""
     spec = _job(args, "optimize", algorithm=args.algorithm, population=args.population,
                 iterations=args.iterations, seed=args.seed,
                 **({"bounds": {k: v for k, v in (("a", args.a_bounds), ("alpha", args.alpha_bounds)) if v}}
-                   if args.a_bounds or args.alpha_bounds else {}))
+                   if args.a_bounds or args.alpha_bounds else {}),
+                **_n_variable_fields(args))
     _out_file(args.out)
     from rpsp.optimize import run_optimizer
-    from rpsp_services.job_specs import make_problem
+    from rpsp_services.design_jobs import spec_optimize_result
+    from rpsp_services.job_specs import DEFAULT_FINAL_RESOLUTION, is_spec_job, make_problem, make_spec_problem
     from rpsp_services.results import optimize_result
 
-    problem = make_problem(spec, processes=args.processes)
+    spec_job = is_spec_job(spec)
+    problem = (make_spec_problem(spec, processes=args.processes) if spec_job
+               else make_problem(spec, processes=args.processes))
     bar = _bar(int(spec["iterations"]), spec["algorithm"], "it")
 
     def callback(fraction, hv, info):
@@ -464,12 +510,20 @@ def cmd_optimize(args) -> int:
         bar.update(int(info.get("iteration", 0)) - bar.n)
 
     try:
-        res = run_optimizer(spec["algorithm"], problem, population=spec["population"],
-                            iterations=spec["iterations"], seed=spec["seed"], callback=callback)
+        try:
+            res = run_optimizer(spec["algorithm"], problem, population=spec["population"],
+                                iterations=spec["iterations"], seed=spec["seed"], callback=callback)
+        finally:
+            bar.close()
+        if spec_job:  # the front again at the final resolution, as the job does
+            final_res = spec.get("final_resolution") or DEFAULT_FINAL_RESOLUTION
+            print(f"re-evaluating the front ({len(res.X)} designs) at {final_res}", file=sys.stderr)
+            final_rows = problem.details(res.X, final_res) if len(res.X) else []
     finally:
-        bar.close()
         problem.close()
-    out = optimize_result(res, problem, {"hits": 0, "misses": int(res.evaluations)}, spec)
+    counts = {"hits": 0, "misses": int(res.evaluations)}
+    out = (spec_optimize_result(res, problem, counts, spec, final_rows) if spec_job
+           else optimize_result(res, problem, counts, spec))
     out["wall_s"] = float(res.wall_s)
     _emit(out, args.out)
     return 0
@@ -651,8 +705,9 @@ def build_parser() -> argparse.ArgumentParser:
     _design_args(p)
     p.set_defaults(fn=cmd_check)
 
-    p = sub.add_parser("optimize", help="a Pareto front by MOGEO, MOPSO or NSGA-II (progress on stderr)")
-    p.add_argument("--algorithm", default="mogeo", help="mogeo | mopso | nsga2")
+    p = sub.add_parser("optimize", help="a Pareto front by MOGEO, MOPSO, NSGA-II or NSGA-III, over (a, alpha) or N "
+                                           "variables with a spec (progress on stderr)")
+    p.add_argument("--algorithm", default="mogeo", help="mogeo | mopso | nsga2 | nsga3")
     p.add_argument("--population", type=int, default=20, help="at least 4 (at most RPSP_MAX_POPULATION)")
     p.add_argument("--iterations", type=int, default=20, help="at least 1 (at most RPSP_MAX_ITERATIONS)")
     p.add_argument("--seed", type=int, default=0)
@@ -660,6 +715,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--a-bounds", type=float, nargs=2, metavar=("LO", "HI"), help="bounds of a (m)")
     p.add_argument("--alpha-bounds", type=float, nargs=2, metavar=("LO", "HI"), help="bounds of alpha (rad)")
     p.add_argument("--processes", type=int, default=None, help="evaluate each population in N processes")
+    p.add_argument("--variable", action="append", metavar="NAME=LO:HI",
+                   help="an N-variable job's design variable and bounds (repeatable; e.g. a=0.4:1.0, "
+                        "alpha=0.2:1.4, s_max=2.0:2.6; names in docs/optimisers.md)")
+    p.add_argument("--objectives", default=None, help="comma-separated objective names (e.g. "
+                   "inv_volume,gamma_pt,force_peak; docs/optimisers.md)")
+    p.add_argument("--spec", default=None, help="JSON file: a specification {envelope, duty_cycles, limits}")
+    p.add_argument("--final-resolution", type=_resolution, default=None,
+                   help="re-evaluate the front at this resolution (N-variable jobs; default standard)")
+    p.add_argument("--job", default=None, help="JSON file with the job's N-variable fields (variables, "
+                   "objectives, spec, final_resolution, hv_ref) as POST /api/v1/jobs takes them")
     p.add_argument("--out", default=None, help="write the JSON result here (default stdout)")
     _design_args(p)
     p.set_defaults(fn=cmd_optimize)

@@ -42,6 +42,8 @@ def pareto_row(search: dict, final: dict | None) -> dict:
            "objectives_search": dict(search["objectives"]), "feasible": bool(fin["feasible"]),
            "feasible_search": bool(search["feasible"]), "reasons": list(fin["reasons"]),
            "meets_spec": fin.get("meets_spec")}
+    src = fin if fin["inv_volume"] is not None else search  # the error bars of the numbers shown
+    row.update({k: src.get(k) for k in ("volume_error", "gamma_pt_error", "tolerance_met")})
     return row
 
 

@@ -133,11 +133,15 @@ def _variables(spec: dict) -> dict:
     return {"a": tuple(b["a"]), "alpha": tuple(b["alpha"])}
 
 
-def make_spec_problem(spec: dict, evaluate_fn: Callable | None = None) -> SpecProblem:
-    """The job's :class:`rpsp.optimize.SpecProblem` (``DesignSpaceError``/``ValueError`` on bad input)."""
+def make_spec_problem(spec: dict, evaluate_fn: Callable | None = None,
+                      processes: int | None = None) -> SpecProblem:
+    """The job's :class:`rpsp.optimize.SpecProblem` (``DesignSpaceError``/``ValueError`` on bad input);
+    designs evaluated by ``evaluate_fn`` (the runner's, through the cache) or by the core in ``processes``
+    processes (the CLI)."""
     base = base_design(spec)
     problem = SpecProblem(variables=_variables(spec), objectives=spec.get("objectives"), spec=spec.get("spec"),
-                          base=base, resolution=spec.get("resolution", "standard"), evaluate_fn=evaluate_fn)
+                          base=base, resolution=spec.get("resolution", "standard"), evaluate_fn=evaluate_fn,
+                          processes=processes)
     ref = spec.get("hv_ref")
     if ref is not None and len(ref) == problem.n_obj:  # the job's is in each objective's own sense
         problem.hv_ref = np.array([o.sign * float(v) + 0.0 for o, v in zip(problem.objectives, ref)])

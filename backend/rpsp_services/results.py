@@ -63,7 +63,9 @@ def optimize_result(res, problem, counts: dict, spec: dict) -> dict:
     X = np.asarray(res.X, dtype=float).reshape(-1, 2)
     F = np.asarray(res.F, dtype=float).reshape(len(X), -1)
     feas = np.asarray(res.feasible if getattr(res, "feasible", None) is not None else np.ones(len(X), bool))
-    pareto = [{"a": float(x[0]), "alpha": float(x[1]), "inv_volume": float(f[0]), "gamma_pt": float(f[1])}
+    errors = getattr(problem, "errors", {})  # each front design's error bars, kept as it was evaluated
+    pareto = [{"a": float(x[0]), "alpha": float(x[1]), "inv_volume": float(f[0]), "gamma_pt": float(f[1]),
+               **errors.get((float(x[0]), float(x[1])), {})}
               for x, f, ok in zip(X, F, feas) if ok]
     pareto.sort(key=lambda r: (r["inv_volume"], r["gamma_pt"]))
     ref = getattr(problem, "hv_ref", None)

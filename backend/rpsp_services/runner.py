@@ -189,17 +189,24 @@ class JobRunner:
         def evaluate_fn(designs, resolution):
             return evaluate_cached(designs, resolution, self.cache, compute=self.executor.compute)
 
+        def failed(d, reason):
+            return dict(failed_row(d, reason), variables=d.get("variables"))
+
         rows: list[dict] = []
-        for d in part:
+        for j, d in enumerate(part):
             try:
                 rows += design_jobs.sample_rows(spec, [d], evaluate_fn)
             except ServiceUnavailable:
                 raise
             except Exception as exc:
-                if _is_time_limit(exc):
-                    raise
+                if _is_time_limit(exc):  # as in a sweep: this design and the rest of the chunk fail, the job goes on
+                    limit = getattr(self.settings, "chunk_soft_time_limit_s", None)
+                    rows.append(failed(d, f"evaluation exceeded the chunk time limit ({limit} s)"))
+                    rows += [failed(x, f"not evaluated: the chunk time limit ({limit} s) was spent on the "
+                                       "design before it") for x in part[j + 1:]]
+                    break
                 log.exception("sample design %s failed", d.get("variables"))
-                rows.append(dict(failed_row(d, f"{exc.__class__.__name__}: {exc}"), variables=d.get("variables")))
+                rows.append(failed(d, f"{exc.__class__.__name__}: {exc}"))
         return rows
 
     def finalize(self, job_id: str) -> None:

@@ -13,6 +13,8 @@ from rpsp.objectives import evaluate_design
 from rpsp.optimize import DesignProblem, hypervolume, nondominated, run_optimizer
 from rpsp_api.main import create_app
 
+from tests._support import wait_job
+
 from .conftest import make_settings
 
 RES = {"n_h": 6, "n_phi": 6}
@@ -20,15 +22,7 @@ DESIGN = {"a": 0.83, "alpha": 0.46}
 
 
 def _wait(client, job_id, timeout=60.0, seen=None):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        j = client.get(f"/api/v1/jobs/{job_id}").json()
-        if seen is not None:
-            seen.append(j["progress"])
-        if j["status"] not in ("queued", "running"):
-            return j
-        time.sleep(0.05)
-    raise AssertionError(f"job did not finish: {j}")
+    return wait_job(client, job_id, timeout, seen)
 
 
 def test_evaluate_cached_second_time(client):
@@ -124,6 +118,12 @@ def test_optimize_job_matches_direct_run(client):
     want = sorted((float(x[0]), float(x[1])) for x, ok in zip(ref.X, ref.feasible) if ok)
     np.testing.assert_allclose(sorted((p["a"], p["alpha"]) for p in res["pareto"]), want, rtol=1e-12)
     assert res["evaluations"] == ref.evaluations == 24
+    # each front design carries the error bars of its own evaluation (the same as /designs/evaluate's)
+    for p in res["pareto"]:
+        ev = client.post("/api/v1/designs/evaluate", json={"design": {"a": p["a"], "alpha": p["alpha"]},
+                                                            "resolution": RES}).json()
+        assert p["volume_error"] == ev["volume_error"] and p["gamma_pt_error"] == ev["gamma_pt_error"]
+        assert 0 < p["volume_error"] < 1 / p["inv_volume"] and 0 < p["gamma_pt_error"] < p["gamma_pt"]
     # a rerun with the same seed is served from the cache
     r = client.post("/api/v1/jobs", json=spec)
     assert _wait(client, r.json()["id"])["status"] == "succeeded"
@@ -204,15 +204,21 @@ def test_job_validation_errors(client, spec, loc):
 
 
 def test_jobs_per_client_limit_is_429():
-    app = create_app(make_settings(max_jobs_per_client=1))
+    app = create_app(make_settings(max_jobs_per_client=1, max_n_h=12, max_n_phi=16, max_sweep_designs=1600))
     with TestClient(app) as c:
-        spec = {"kind": "sweep", "n_a": 2, "n_alpha": 3, "resolution": {"n_h": 6, "n_phi": 6}}
+        # a job that cannot finish before the second request (~1,600 designs at 12x16 take minutes), so the
+        # limit is met for certain; it is cancelled afterwards and then the slot is free again
+        spec = {"kind": "sweep", "n_a": 40, "n_alpha": 40, "resolution": {"n_h": 12, "n_phi": 16}}
         first = c.post("/api/v1/jobs", json=spec)
+        assert first.status_code == 202, first.text
         second = c.post("/api/v1/jobs", json=spec)
-        assert first.status_code == 202
-        if c.get(first.json()["status_url"]).json()["status"] in ("queued", "running"):
-            assert second.status_code == 429 and "max_jobs_per_client" in second.text
-        _wait(c, first.json()["id"])
+        assert second.status_code == 429 and "max_jobs_per_client" in second.text
+        assert c.delete(f"/api/v1/jobs/{first.json()['id']}").status_code in (200, 202)
+        assert _wait(c, first.json()["id"])["status"] == "cancelled"
+        small = {"kind": "sweep", "n_a": 2, "n_alpha": 2, "resolution": {"n_h": 6, "n_phi": 6}}
+        third = c.post("/api/v1/jobs", json=small)
+        assert third.status_code == 202, third.text
+        assert _wait(c, third.json()["id"])["status"] == "succeeded"
     app.state.services.close()
 
 

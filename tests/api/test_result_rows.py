@@ -4,13 +4,14 @@ columns), ?rows=false gives the summary only; the numbers are the stored ones ei
 from __future__ import annotations
 
 import json
-import time
 
 import pytest
 from fastapi.testclient import TestClient
 from rpsp_api.main import create_app
 from rpsp_api.routes.jobs import STREAM_ROWS
 from rpsp_services.jobs import SUCCEEDED
+
+from tests._support import wait_job
 
 from .conftest import make_settings
 
@@ -25,14 +26,8 @@ def api():
     app.state.services.close()
 
 
-def _wait(client, job_id, timeout=120.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        j = client.get(f"/api/v1/jobs/{job_id}").json()
-        if j["status"] not in ("queued", "running"):
-            return j
-        time.sleep(0.05)
-    raise AssertionError(f"job did not finish: {j}")
+def _wait(client, job_id, timeout=120.0, seen=None):
+    return wait_job(client, job_id, timeout, seen)
 
 
 def _read_all(client, job_id, limit, fmt="rows"):

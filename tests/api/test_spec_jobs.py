@@ -4,13 +4,12 @@
 
 from __future__ import annotations
 
-import time
-
-import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from rpsp.optimize import SpecProblem, run_optimizer
 from rpsp_api.main import create_app
+
+from tests._support import wait_job
 
 from .conftest import make_settings
 
@@ -36,14 +35,8 @@ def client():
     app.state.services.close()
 
 
-def _wait(client, job_id, timeout=120.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        j = client.get(f"/api/v1/jobs/{job_id}").json()
-        if j["status"] not in ("queued", "running"):
-            return j
-        time.sleep(0.1)
-    raise AssertionError(f"job did not finish: {j}")
+def _wait(client, job_id, timeout=120.0, seen=None):
+    return wait_job(client, job_id, timeout, seen)
 
 
 def check_front_against_the_api(client, res):
@@ -61,6 +54,7 @@ def check_front_against_the_api(client, res):
         assert p["meets_spec"] is chk["meets_spec"] is True and p["feasible"]
         ev = client.post("/api/v1/designs/evaluate", json={"design": design, "resolution": FINAL}).json()
         assert p["objectives"]["inv_volume"] == ev["inv_volume"] == p["inv_volume"]
+        assert p["volume_error"] == ev["volume_error"] > 0 and p["gamma_pt_error"] == ev["gamma_pt_error"] > 0
         search = client.post("/api/v1/designs/evaluate", json={"design": design, "resolution": RES}).json()
         assert p["objectives_search"]["inv_volume"] == search["inv_volume"]
 

@@ -34,8 +34,9 @@ def test_the_two_variable_job_gives_todays_front(runner):
                                  objectives=["inv_volume", "gamma_pt"], final_resolution=RES))
     res = explicit["result"]
     assert explicit["status"] == SUCCEEDED
-    keep = ("a", "alpha", "inv_volume", "gamma_pt")
-    assert [{k: p[k] for k in keep} for p in res["pareto"]] == plain["pareto"]
+    keep = ("a", "alpha", "inv_volume", "gamma_pt", "volume_error", "gamma_pt_error", "tolerance_met")
+    assert [{k: p[k] for k in keep} for p in res["pareto"]] == plain["pareto"]  # error bars too
+    assert all(p["volume_error"] > 0 and p["gamma_pt_error"] > 0 for p in plain["pareto"])
     assert res["hypervolume"] == plain["hypervolume"] and res["history"] == plain["history"]
     for p in res["pareto"]:  # final resolution = the search's: the same numbers twice
         assert p["objectives"] == p["objectives_search"] == {"inv_volume": p["inv_volume"], "gamma_pt": p["gamma_pt"]}

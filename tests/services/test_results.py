@@ -56,5 +56,11 @@ def test_optimize_result():
     assert [p["a"] for p in out["pareto"]] == [0.8, 0.9]  # the infeasible point is left out
     assert out["hypervolume"] == pytest.approx(20 * 5 + 10 * 3, rel=1e-15) and out["hv_ref"] == [30.0, 10.0]
     assert out["history"] == [[4, None], [8, 12.5]] and out["cache_hits"] == 3 and out["seed"] == 7
+    assert "volume_error" not in out["pareto"][0]  # a problem that kept no error bars
+    errs = {(0.8, 0.4): {"volume_error": 0.001, "gamma_pt_error": 0.02, "tolerance_met": True}}
+    out = rs.optimize_result(res, SimpleNamespace(hv_ref=(30.0, 10.0), errors=errs), {"hits": 3, "misses": 9},
+                             {"algorithm": "mogeo", "population": 4, "seed": 7, "resolution": "coarse"})
+    assert out["pareto"][0] == {"a": 0.8, "alpha": 0.4, "inv_volume": 10.0, "gamma_pt": 5.0, **errs[(0.8, 0.4)]}
+    assert "volume_error" not in out["pareto"][1]
     assert rs.optimize_result(res, SimpleNamespace(hv_ref=None), {"hits": 0, "misses": 0},
                               {"algorithm": "nsga2", "population": 4})["hypervolume"] is None

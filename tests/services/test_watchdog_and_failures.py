@@ -169,3 +169,27 @@ def test_a_duplicate_chunk_delivery_does_no_work(store):
     runner.run_chunk(job["id"], 1)
     rows = store.result(job["id"])["results"]
     assert not any(r.get("failed") for r in rows)
+
+
+def test_a_sample_chunk_over_the_time_limit_fails_its_rows_not_the_job(store):
+    from rpsp_services.job_specs import job_designs
+
+    spec = {"kind": "sample", "n": 4, "method": "sobol", "seed": 1, "resolution": RES,
+            "variables": {"a": [0.7, 1.0], "alpha": [0.3, 0.8]}}
+    first = job_designs(spec)[0]  # the sample's designs are fixed by its seed
+    ex = Recorder(poison={first["variables"]["a"]}, exc=SoftTimeLimitExceeded)
+    runner = _runner(store, ex)
+    job = runner.submit(spec)
+    runner.run_job(job["id"])
+    for i in range(2):
+        runner.run_chunk(job["id"], i)
+    j = store.get(job["id"])
+    assert j["status"] == SUCCEEDED and "2 failed" in j["message"], j
+    res = store.result(job["id"])
+    rows = res["samples"]
+    assert res["failed"] == 2
+    bad = [r for r in rows if r.get("failed")]
+    assert len(bad) == 2 and "exceeded the chunk time limit" in bad[0]["error"]
+    assert "was spent on the design before it" in bad[1]["error"]
+    assert bad[0]["variables"] == first["variables"]
+    assert sum(1 for r in rows if not r.get("failed")) == 2

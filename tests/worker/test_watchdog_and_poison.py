@@ -48,10 +48,14 @@ def test_chunks_over_the_time_limit_fail_their_designs_not_the_queue(redis_facto
     st.env.update({"RPSP_CHUNK_SOFT_TIME_LIMIT_S": "1", "RPSP_CHUNK_SIZE": "2", "RPSP_WATCHDOG_TIMEOUT_S": "60"})
     st.worker("w1")
     api = st.api()
-    slow = {"n_h": 64, "n_phi": 64}  # 1.5-6 s per design here: over the 1 s limit
+    # over the 1 s limit: the largest workspace of the box (0.5, pi/4) without the KCI filter on the largest
+    # grid, lambda_pt at every cell (~10^6 poses); (0.9, 0.5) at 64x64 came under 1 s once the kernels were
+    # sped up (a quiet fresh-clone run, 2026-12-18)
+    slow = {"n_h": 64, "n_phi": 64}
+    big = {"a": 0.5, "alpha": 0.7853981633974483, "params": {"kci_min": 0.0}}
     # every design too slow: the job ends failed with the reason, not running forever
     r = httpx.post(f"{api}/api/v1/jobs", json={"kind": "evaluate_batch", "resolution": slow,
-                                               "designs": [{"a": 0.9, "alpha": 0.5}, {"a": 1.0, "alpha": 0.6}]})
+                                               "designs": [big, dict(big, a=0.51)]})
     j = waiter(api, r.json()["id"], 120)
     assert j["status"] == "failed" and "time limit (1 s)" in j["message"], j
     # the queue goes on: a job after it succeeds
