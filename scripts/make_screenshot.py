@@ -10,19 +10,14 @@ design and saves the screenshot.
 from __future__ import annotations
 
 import argparse
-import os
-import signal
-import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
-# the browser tests' Chromium flags and port helper: one copy, in their conftest (a dev tool, like this)
-sys.path.insert(0, str(ROOT / "tests" / "frontend"))
-from conftest import CHROMIUM_ARGS, free_port  # noqa: E402
 
 
 def main() -> int:
@@ -35,21 +30,11 @@ def main() -> int:
 
     from playwright.sync_api import sync_playwright
     from rpsp_explorer.app import build_server
+    from rpsp_explorer.testing import CHROMIUM_ARGS, free_port, start_api, stop_api
 
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if k not in ("REDIS_URL", "RPSP_API_TOKEN")}
-    api = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "rpsp_api.main:create_app",
-                            "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"], cwd=ROOT, env=env,
-                           start_new_session=True)  # its own process group: stopped with its pool workers
-    api_url = f"http://127.0.0.1:{port}"
+    api, api_url = start_api(Path(tempfile.mkdtemp(prefix="make_screenshot_")) / "api.log", cwd=ROOT)
     handle = None
     try:
-        for _ in range(300):
-            try:
-                if httpx.get(f"{api_url}/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
         spec = {"kind": "sweep", "n_a": args.n, "n_alpha": args.n, "resolution": args.resolution}
         job = httpx.post(f"{api_url}/api/v1/jobs", json=spec, timeout=30).json()
         while True:
@@ -96,15 +81,7 @@ def main() -> int:
     finally:
         if handle is not None:
             handle.stop()
-        os.killpg(api.pid, signal.SIGTERM)
-        try:
-            api.wait(10)
-        except subprocess.TimeoutExpired:
-            pass
-        try:
-            os.killpg(api.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        stop_api(api)
     return 0
 
 

@@ -113,6 +113,19 @@ class ApiClient:
         return self._request("POST", "/api/v1/designs/workspace",
                              {"design": design_, "h": float(h), "n_phi": int(n_phi)})
 
+    def check_design(self, design_: dict, spec: dict) -> dict:
+        """POST /designs/check: ``{meets_spec, reasons, envelope, duty_cycles, ...}`` of a design against a
+        spec (envelope, duty cycles, limits; docs/specs.md)."""
+        return self._request("POST", "/api/v1/designs/check", {"design": design_, "spec": spec})
+
+    def parameters(self) -> dict:
+        """GET /designs/parameters: every model parameter's unit and description, and the presets' values."""
+        return self._request("GET", "/api/v1/designs/parameters", timeout=10.0)
+
+    def openapi(self) -> dict:
+        """The API's OpenAPI document (its design space: the N-variable jobs' variables and objectives)."""
+        return self._request("GET", "/openapi.json", timeout=10.0)
+
     def submit_job(self, spec: dict) -> dict:
         """POST /api/v1/jobs → ``{id, status_url, ...}``."""
         return self._request("POST", "/api/v1/jobs", spec)

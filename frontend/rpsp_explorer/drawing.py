@@ -36,6 +36,14 @@ SELECTED = (255, 200, 0)
 COMPARE = (220, 0, 200)
 TABLE_I = (20, 160, 60)
 
+#: The material of every solid body the explorer draws. viser's default ("standard": three.js
+#: MeshStandardMaterial, lit by an environment map) is what a first frame waits for in a software WebGL
+#: (SwiftShader): the manipulator alone took 9.4 s to its first frame with it and 2.5 s with this one
+#: (median of 3, headless Debian Chromium, ``benchmarks/bench_first_render.py``'s page), four bare cylinders
+#: 6.6 s with the default and 2.3 s with toon. Nothing receives a shadow: a toon body that receives its own
+#: shadow is striped (shadow acne), so there is no shadow pass either.
+SOLID = {"material": "toon5", "cast_shadow": False, "receive_shadow": False}
+
 #: Where the clickable front plot and the workspace cloud stand, beside the manipulator (m).
 FRONT_ORIGIN = np.array([1.75, 0.3, 0.45])
 FRONT_SIZE = 1.6
@@ -104,28 +112,28 @@ class ManipulatorView:
         self.l_pis = 2 * model.l_pis   # piston rod length: its mass centre sits at l_pis from B_i
         self.l_pl = model.l_pl
         self.base = sc.add_cylinder(f"{n}/base", radius=a + 0.15, height=0.04, color=BASE,
-                                    position=(0, 0, -0.03), cast_shadow=False)
+                                    position=(0, 0, -0.03), **SOLID)
         self.axes = []
         for i, (A, e) in enumerate(zip(model.A, model.e)):
             mid, length, wxyz = segment(A - 0.12 * e, A + 0.12 * e)
             self.axes.append(sc.add_cylinder(f"{n}/r_axis_{i}", radius=0.035, height=length, color=AXIS,
-                                             position=mid, wxyz=wxyz))
-        self.cyl = [sc.add_cylinder(f"{n}/leg_{i}/cylinder", radius=0.055, height=self.l_cyl, color=CYLINDER)
+                                             position=mid, wxyz=wxyz, **SOLID))
+        self.cyl = [sc.add_cylinder(f"{n}/leg_{i}/cylinder", radius=0.055, height=self.l_cyl, color=CYLINDER, **SOLID)
                     for i in range(4)]
-        self.pis = [sc.add_cylinder(f"{n}/leg_{i}/piston", radius=0.03, height=self.l_pis, color=PISTON)
+        self.pis = [sc.add_cylinder(f"{n}/leg_{i}/piston", radius=0.03, height=self.l_pis, color=PISTON, **SOLID)
                     for i in range(4)]
         #: a leg out of its limits: why, beside it (hidden otherwise)
         self.why = [sc.add_label(f"{n}/leg_{i}/why", "", visible=False, anchor="bottom-left",
                                  font_screen_scale=0.75) for i in range(4)]
-        self.blocks = [sc.add_box(f"{n}/block_{i}", color=BLOCK, dimensions=(0.16, 0.1, 0.08)) for i in range(4)]
-        self.guides = [sc.add_cylinder(f"{n}/guide_{i}", radius=0.018, height=model.b_max, color=GUIDE)
+        self.blocks = [sc.add_box(f"{n}/block_{i}", color=BLOCK, dimensions=(0.16, 0.1, 0.08), **SOLID) for i in range(4)]
+        self.guides = [sc.add_cylinder(f"{n}/guide_{i}", radius=0.018, height=model.b_max, color=GUIDE, **SOLID)
                        for i in range(4)]
         self.ps_sleeve = sc.add_cylinder(f"{n}/ps_sleeve", radius=0.06, height=0.5, color=BASE,
-                                         position=(0, 0, 0.25))
-        self.ps_leg = sc.add_cylinder(f"{n}/ps_leg", radius=0.035, height=self.l_pl, color=PS_LEG)
-        self.platform = sc.add_cylinder(f"{n}/platform", radius=0.35, height=0.05, color=PLATFORM)
-        self.cabin = sc.add_box(f"{n}/cabin", color=CABIN, dimensions=(1.0, 0.8, 1.2), opacity=0.5)
-        self.post = sc.add_cylinder(f"{n}/cabin_post", radius=0.05, height=0.4, color=PS_LEG)
+                                         position=(0, 0, 0.25), **SOLID)
+        self.ps_leg = sc.add_cylinder(f"{n}/ps_leg", radius=0.035, height=self.l_pl, color=PS_LEG, **SOLID)
+        self.platform = sc.add_cylinder(f"{n}/platform", radius=0.35, height=0.05, color=PLATFORM, **SOLID)
+        self.cabin = sc.add_box(f"{n}/cabin", color=CABIN, dimensions=(1.0, 0.8, 1.2), opacity=0.5, **SOLID)
+        self.post = sc.add_cylinder(f"{n}/cabin_post", radius=0.05, height=0.4, color=PS_LEG, **SOLID)
         self.d_sc = np.asarray(model.d_sc, float)
 
     def remove(self) -> None:
@@ -319,7 +327,7 @@ class FrontPlot3D:
             self.points = self.scene.add_batched_meshes_simple(
                 f"{self.name}/points", SPHERE_V, SPHERE_F, batched_wxyzs=np.tile([1.0, 0, 0, 0], (n, 1)),
                 batched_positions=pos.astype(np.float32), batched_scales=np.full(n, 0.06, np.float32),
-                batched_colors=np.tile(np.array(FRONT, np.uint8), (n, 1)), lod="off")
+                batched_colors=np.tile(np.array(FRONT, np.uint8), (n, 1)), lod="off", **SOLID)
 
             @self.points.on_click
             def _(event) -> None:
@@ -335,7 +343,7 @@ class FrontPlot3D:
             self.extras = self.scene.add_batched_meshes_simple(
                 f"{self.name}/extras", SPHERE_V, SPHERE_F, batched_wxyzs=np.tile([1.0, 0, 0, 0], (n, 1)),
                 batched_positions=pos.astype(np.float32), batched_scales=np.full(n, 0.028, np.float32),
-                batched_colors=colors, lod="off", opacity=0.8)
+                batched_colors=colors, lod="off", opacity=0.8, **SOLID)
         if title:
             self.title.text = title
 
@@ -385,7 +393,7 @@ class FrontPlot3D:
         pos = self.to_scene(np.array([point["inv_volume"]]), np.array([point["gamma_pt"]]))[0]
         if h is None:
             h = self.scene.add_icosphere(f"{self.name}/mark_{key}", radius=0.075, color=color, opacity=0.6,
-                                         position=pos)
+                                         position=pos, **SOLID)
             self.marks[key] = h
         h.position = pos
         h.visible = True

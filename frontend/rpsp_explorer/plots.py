@@ -21,15 +21,24 @@ def _sorted(points: list[dict]) -> list[dict]:
 
 def label_positions(points: list[dict]) -> list[str]:
     """Text positions of labelled markers so that neighbours' labels do not overlap: in the order of 1/V_T,
-    the labels go alternately above-left and below-right of their markers, so of two neighbours the left
-    one's label extends left and the right one's right (mogeo_1 (0.83, 0.46) and mopso_1 (0.84, 0.45) sit
-    a few pixels apart on the front plot)."""
-    if len(points) < 2:
-        return ["top center"] * len(points)
-    order = sorted(range(len(points)), key=lambda k: (points[k]["inv_volume"], points[k]["gamma_pt"]))
-    out = [""] * len(points)
-    for rank, k in enumerate(order):
-        out[k] = "top left" if rank % 2 == 0 else "bottom right"
+    the first half (the middle one included) is labelled on the left of its markers and the rest on the
+    right; on each side the lowest marker's label goes below it, the others' above. Two near neighbours (mogeo_1 (0.83, 0.46) and mopso_1
+    (0.84, 0.45) sit a few pixels apart) get one label above and one below, and two clusters (those two, and
+    mogeo_2 / mopso_2, ~60 px apart when a wide front sets the axes) label away from each other; alternating
+    left and right along the whole order let the left cluster's upper label meet the right cluster's."""
+    n = len(points)
+    if n < 2:
+        return ["top center"] * n
+    order = sorted(range(n), key=lambda k: (points[k]["inv_volume"], points[k]["gamma_pt"]))
+    n_left = (n + 1) // 2
+    out = [""] * n
+    for side, members in (("left", order[:n_left]), ("right", order[n_left:])):
+        # on each side the lowest marker (smallest Γ_pt) is labelled below it, the others above: of a close
+        # pair the upper one's label goes up and the lower one's down, so they cannot meet between them
+        low = min(members, key=lambda k: (points[k]["gamma_pt"], points[k]["inv_volume"])) if len(members) > 1 \
+            else None
+        for k in members:
+            out[k] = f"{'bottom' if k == low else 'top'} {side}"
     return out
 
 

@@ -11,6 +11,7 @@ core's pure inverse-kinematics helper (see drawing.py).
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import TYPE_CHECKING
 
@@ -18,8 +19,13 @@ import viser
 
 from .drawing import FrontPlot3D, ManipulatorView, WorkspaceCloud, model_for
 from .panels import ComparePanel, DesignPanel, FrontPanel, JobsPanel, MotionPanel, PosePanel, WorkspacePanel
+from .panels.map import MapPanel
+from .page import PageProbe, parse_link
+from .panels.common import Panel
 from .panels.pose import draw_manipulator
-from .state import SessionState, log
+from .panels.share import SharePanel
+from .panels.spec import SpecPanel
+from .state import SessionState, log, variable_params
 
 if TYPE_CHECKING:  # pragma: no cover
     from .shared import Shared
@@ -27,14 +33,25 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Initial camera (position, look-at, up) and vertical field of view (rad): machine, front and cloud in view.
 CAMERA = ((0.2, -6.6, 2.5), (0.2, 0.0, 1.2), (0.0, 0.0, 1.0))
 CAMERA_FOV = math.radians(55.0)
-#: At connect: how long to wait for the first pose to reach the scene before plotly.js is sent (s), and
-#: the pause after it (s).
+#: At connect: how long to wait for the page's first frame (the manipulator drawn) before the rest of the
+#: scene and the other tabs are sent (s), for the first pose to reach the scene before plotly.js is sent
+#: (s), and the pause after it (s).
+FIRST_FRAME_WAIT_S = 60.0
 FIRST_POSE_WAIT_S = 5.0
 PLOTS_DELAY_S = 0.5
+#: How long a panel access waits for the tabs built after the first frame (s), and the longest wait for the
+#: page to draw one of them before the next is sent (s).
+PANELS_WAIT_S = 120.0
+SETTLE_WAIT_S = 3.0
 
 
 class Panels:
-    """The session's panels in the order of the tabs (the Design tab holds the first two)."""
+    """The session's panels in the order of the tabs (the Design tab holds the first two).
+
+    The Design tab's panels exist from connect; the others are built after the page's first frame
+    (:meth:`Session._build_gui`). Reading one of those before it is built waits for them (``ready``), except
+    from the thread that builds them (an AttributeError there is a build-order mistake, not a wait).
+    """
 
     front: FrontPanel
     design: DesignPanel
@@ -43,9 +60,40 @@ class Panels:
     motion: MotionPanel
     workspace: WorkspacePanel
     compare: ComparePanel
+    share: SharePanel
+    spec: SpecPanel
+    map: MapPanel
+
+    def __init__(self) -> None:
+        self.ready = threading.Event()
+        self.builder: int | None = None  # the thread building the later tabs
+
+    def __getattr__(self, name: str):
+        # only reached for an attribute not (yet) set: a panel of a tab built after the first frame
+        if name.startswith("_") or name in ("ready", "builder"):
+            raise AttributeError(name)
+        if threading.get_ident() != self.builder and self.ready.wait(PANELS_WAIT_S):
+            return object.__getattribute__(self, name)
+        raise AttributeError(f"panel {name!r} is not built")
+
+    def built(self) -> list:
+        """The panels built so far, in the order of the tabs."""
+        return [v for v in vars(self).values() if isinstance(v, Panel)]
 
     def all(self) -> list:
-        return [self.front, self.design, self.jobs, self.pose, self.motion, self.workspace, self.compare]
+        return self.built()
+
+
+class _SettlingTabs:
+    """The tab group while the later tabs are built: each new tab first lets the page draw the one before
+    (:meth:`PageProbe.settle`), so the page keeps drawing and answering while they arrive."""
+
+    def __init__(self, group, settle):
+        self.group, self._settle = group, settle
+
+    def add_tab(self, label: str, icon=None):
+        self._settle()
+        return self.group.add_tab(label, icon=icon)
 
 
 class Session:
@@ -54,42 +102,74 @@ class Session:
     def __init__(self, shared: Shared, client: viser.ClientHandle):
         self.shared, self.client, self.api = shared, client, shared.api
         self.state = SessionState(self.error, name=str(client.client_id))
-        t0 = time.perf_counter()
-        self._build_scene()
-        self._build_gui()
+        self.page = PageProbe(client)
+        self._t_connect = t0 = time.perf_counter()
+        self._build_manipulator()
+        self._build_first_tab()
+        self.page.send()  # its answers: the page's URL, and when the page drew what was sent until now
         self.state.timings["build_s"] = time.perf_counter() - t0
-        self.panels.pose.start()
         self.state.run(self._startup)
 
-    # ---- building --------------------------------------------------------------------------------------
-    def _build_scene(self) -> None:
+    # ---- building: the manipulator and the first tab at connect, the rest after the first frame -----------
+    def _build_manipulator(self) -> None:
         sc = self.client.scene
         sc.set_up_direction("+z")
-        sc.add_grid("/grid", width=8, height=4, cell_size=0.25, section_size=1.0, position=(0.5, 0, -0.05))
         self.view = ManipulatorView(sc, self.state.model)
-        self.front3d = FrontPlot3D(sc, on_pick=lambda idx: self.panels.front.on_pick(idx))
-        self.cloud = WorkspaceCloud(sc)
         cam = self.client.camera
         cam.position, cam.look_at, cam.up_direction = CAMERA
         cam.fov = CAMERA_FOV
         draw_manipulator(self, self.state.pose, None)
 
-    def _build_gui(self) -> None:
+    def _build_first_tab(self) -> None:
         g = self.client.gui
         self.md_status = g.add_markdown("**4RPSP+PS explorer** — connecting to the API…")
-        tabs = g.add_tab_group()
+        self.tabs = g.add_tab_group()
         p = self.panels = Panels()
-        design_tab = tabs.add_tab("Design", icon=None)
+        design_tab = self.tabs.add_tab("Design", icon=None)
         p.front = FrontPanel(self, design_tab)
         p.design = DesignPanel(self, design_tab)
+
+    def _build_scene(self) -> None:
+        """The scene beside the manipulator: the floor grid, the clickable 3D front, the workspace cloud."""
+        sc = self.client.scene
+        sc.add_grid("/grid", width=8, height=4, cell_size=0.25, section_size=1.0, position=(0.5, 0, -0.05))
+        self.front3d = FrontPlot3D(sc, on_pick=lambda idx: self.panels.front.on_pick(idx))
+        self.cloud = WorkspaceCloud(sc)
+
+    def _build_gui(self) -> None:
+        """The tabs after the first (built after the first frame): one line per panel."""
+        tabs, p = self.tabs, self.panels
         p.jobs = JobsPanel(self, tabs.add_tab("Jobs"))
         p.pose = PosePanel(self, tabs.add_tab("Pose"))
         p.motion = MotionPanel(self, tabs.add_tab("Motion"))
         p.workspace = WorkspacePanel(self, tabs.add_tab("Workspace"))
         p.compare = ComparePanel(self, tabs.add_tab("Compare"))
+        p.share = SharePanel(self, tabs.add_tab("Share"))
+        p.map = MapPanel(self, tabs.add_tab("Map"))
+        p.spec = SpecPanel(self, tabs.add_tab("Spec"))
 
     # ---- a new page ------------------------------------------------------------------------------------
     def _startup(self) -> None:
+        st, p = self.state, self.panels
+        frame = self.page.wait_first_frame(FIRST_FRAME_WAIT_S, closed=lambda: st.closed)
+        st.timings["first_frame_s"] = time.perf_counter() - self._t_connect  # connect → the page's mark
+        if st.closed:
+            return
+        t0 = time.perf_counter()
+        p.builder = threading.get_ident()
+        try:
+            self._build_scene()
+            self.tabs = _SettlingTabs(self.tabs, lambda: self.page.settle(SETTLE_WAIT_S, lambda: st.closed))
+            self._build_gui()
+            self.tabs = self.tabs.group
+        finally:
+            p.builder = None
+            p.ready.set()
+        st.timings["build_rest_s"] = time.perf_counter() - t0
+        if not frame:
+            log.info("%s: no first-frame mark from the page; the other tabs were built after %.0f s", st.name,
+                     FIRST_FRAME_WAIT_S)
+        p.pose.start()
         hl = self.api.health()
         self.status(f"**4RPSP+PS explorer** — API `{self.api.base_url}`: {hl.get('status')} "
                     f"(cache {hl.get('cache')}, executor {hl.get('executor')})")
@@ -105,20 +185,45 @@ class Session:
             st.after(PLOTS_DELAY_S, self._load_page)
 
     def _load_page(self) -> None:
-        """The plotly plots, the jobs list (the latest front), the selected design's and Table I's objectives."""
+        """The plotly plots, the jobs list (the latest front), the design and job a share link names, the
+        selected design's and Table I's objectives."""
         p = self.panels
-        for panel in p.all():
+        for panel in p.built():
             panel.create_plots()
-        for step in (lambda: p.front.refresh_jobs(False), p.design.evaluate_selected, p.design.evaluate_table_i):
+        for step in (lambda: p.front.refresh_jobs(False), self._open_link, p.design.evaluate_selected,
+                     p.design.evaluate_table_i):
             try:
                 step()
             except Exception as exc:  # noqa: BLE001 - reported; the next step still runs
                 self.state.fail(exc, "page load")
 
+    def _open_link(self) -> None:
+        """A share link (``?a=…&alpha=…&job=…``, see page.py): show that job's front, select that design."""
+        try:
+            link = parse_link(self.page.href())
+        except ValueError as exc:
+            self.notice(f"{exc}: the link's design is not opened")
+            return
+        finally:
+            self.page.forget()
+        self.link = link
+        job = link.get("job")
+        if job:
+            self.shared.discover_jobs()
+            if job in {j["id"] for j in self.shared.finished_jobs()}:
+                self.panels.front.show_job(job)
+            else:
+                self.notice(f"link field job: no finished optimise or sweep job {job!r}")
+        if "a" in link:
+            self.set_design(link["a"], link["alpha"])
+
     # ---- across the panels -----------------------------------------------------------------------------
-    def set_design(self, a: float, alpha: float, known: dict | None = None) -> None:
-        """Select design (a, α); ``known`` = its objectives when it comes from a front."""
+    def set_design(self, a: float, alpha: float, known: dict | None = None, params: dict | None = None) -> None:
+        """Select design (a, α); ``known`` = its objectives when it comes from a front; ``params`` = the
+        design's other parameters (default: the variables of an N-variable front row ``known``, else none)."""
         st, p = self.state, self.panels
+        with st.lock:
+            st.design_params = dict(params) if params is not None else variable_params(known)
         model = model_for(a, alpha, st.preset, st.params())
         with st.lock:
             st.a, st.alpha, st.model = float(a), float(alpha), model
@@ -179,6 +284,10 @@ class Session:
 
     def close(self) -> None:
         """The browser is gone: stop the playback, the pose thread and the executor."""
-        self.panels.motion.playing = False
+        built = vars(self.panels)
+        if "motion" in built:
+            built["motion"].playing = False
         self.state.close()
-        self.panels.pose.close()
+        self.panels.ready.set()  # nobody waits for tabs that will not be built
+        if "pose" in built:
+            built["pose"].close()

@@ -10,6 +10,7 @@ from typing import Any
 import viser
 
 from .client import ApiClient, ApiError
+from .map_jobs import MapComputation, MapSpec, levels_from_env
 
 TERMINAL = ("succeeded", "failed", "cancelled")
 
@@ -24,6 +25,9 @@ class Shared:
         self._results: dict[str, dict] = {}
         #: job id -> {id, kind, algorithm, label, spec, status, order}
         self.jobs: dict[str, dict] = {}
+        #: the design maps (one computation per MapSpec for every browser) and their sweeps' n, coarse first
+        self._maps: dict = {}
+        self.map_levels = levels_from_env()
 
     # ---- evaluations (the API caches too; this saves the round trip for Table I on every connect) -------
     def evaluate(self, design: dict, resolution: Any) -> dict:
@@ -36,6 +40,19 @@ class Shared:
         with self.lock:
             self._evals[key] = ev
         return ev
+
+    # ---- the design map ---------------------------------------------------------------------------------
+    def design_map(self, spec: MapSpec) -> MapComputation:
+        """The map of ``spec``: the running or finished computation every browser shares, started now if
+        there is none (or the last one failed)."""
+        with self.lock:
+            m = self._maps.get(spec)
+            new = m is None or m.failed
+            if new:
+                m = self._maps[spec] = MapComputation(self.api, spec, self.map_levels, on_job=self.register_job)
+        if new:
+            m.start()
+        return m
 
     # ---- jobs ------------------------------------------------------------------------------------------
     def _label(self, job: dict) -> str:

@@ -35,6 +35,13 @@ def describe(exc: BaseException) -> str:
     return str(exc) if isinstance(exc, ApiError) else f"{type(exc).__name__}: {exc}"
 
 
+def variable_params(known: dict | None) -> dict[str, float]:
+    """The parameters a selected front row sets besides a and α: its ``variables`` (an N-variable job's
+    row), none for a row of (a, α) only."""
+    v = (known or {}).get("variables")
+    return {k: float(x) for k, x in v.items() if k not in ("a", "alpha")} if isinstance(v, dict) else {}
+
+
 class SessionState:
     """What one browser has selected and loaded, plus the executor its background work runs in.
 
@@ -53,6 +60,8 @@ class SessionState:
         # ---- the selected design and pose ----
         self.a, self.alpha, self.preset = 0.83, 0.46, "default"
         self.kci_min: float | None = None
+        #: further parameters of the selected design (every variable of an N-variable design but a, α)
+        self.design_params: dict[str, float] = {}
         self.model = model_for(self.a, self.alpha)
         self.pose = [1.95, 0.0, 0.0, NEUTRAL_PHI_Z]
         self.last_ik: dict | None = None  # the API's inverse kinematics at the shown pose
@@ -76,8 +85,11 @@ class SessionState:
 
     # ---- the selected design --------------------------------------------------------------------------
     def params(self) -> dict | None:
-        """The design's parameter overrides for the API (the KCI threshold once the user set one)."""
-        return {"kci_min": self.kci_min} if self.kci_min is not None else None
+        """The design's parameter overrides for the API: the KCI threshold once the user set one, then the
+        design's own parameters (``design_params``: an N-variable design's variables but a, α)."""
+        out = {"kci_min": self.kci_min} if self.kci_min is not None else {}
+        out.update(self.design_params)
+        return out or None
 
     def design(self, a: float | None = None, alpha: float | None = None) -> dict:
         """The API's design object of the selected design, or of (a, α) with the selected preset and KCI."""

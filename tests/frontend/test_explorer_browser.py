@@ -21,22 +21,12 @@ import httpx
 import numpy as np
 import pytest
 from PIL import Image
-
 from rpsp_explorer.panels.pose import bad_legs
 
+from .browser_support import canvas_box, new_page
+from .browser_support import project as _project
+
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
-
-IGNORED_CONSOLE = ("software webgl", "swiftshader", "gpu stall", "favicon", "websocket connection")
-
-
-def canvas_box(page):
-    """The bounding box of the largest canvas (the 3D view)."""
-    best, area = None, 0.0
-    for c in page.locator("canvas").all():
-        b = c.bounding_box(timeout=90_000)  # a starved renderer on a loaded 2-core machine answers late
-        if b and b["width"] * b["height"] > area:
-            best, area = b, b["width"] * b["height"]
-    return best
 
 
 def canvas_pixels(page) -> np.ndarray:
@@ -163,19 +153,11 @@ def load(page, explorer, shots_dir) -> dict:
 def page(browser, explorer, shots_dir):
     """The module's one page, loaded (``page.loaded``: what :func:`load` saw), console errors collected in
     ``page.console_errors``; ``page.front_job`` is :func:`ensure_front`'s record once it ran."""
-    ctx = browser.new_context(viewport={"width": 1400, "height": 900})
-    pg = ctx.new_page()
-    pg.console_errors = []
-
-    def on_console(msg):
-        if msg.type == "error" and not any(s in msg.text.lower() for s in IGNORED_CONSOLE):
-            pg.console_errors.append(msg.text)
-    pg.on("console", on_console)
-    pg.on("pageerror", lambda exc: pg.console_errors.append(f"pageerror: {exc}"))
+    pg = new_page(browser)
     pg.front_job = None
     pg.loaded = load(pg, explorer, shots_dir)
     yield pg
-    ctx.close()
+    pg.context.close()
 
 
 #: the small optimise job the front tests start from the page (mogeo, coarse, seed 0 as the panel has them;
@@ -342,20 +324,6 @@ def test_selecting_a_front_design_changes_the_manipulator(page, explorer, shots_
     while time.time() < deadline and (st.a, st.alpha) != (p0["a"], p0["alpha"]):
         time.sleep(0.1)
     assert (st.a, st.alpha) == (p0["a"], p0["alpha"])
-
-
-def _project(cam, p, w, h):
-    """Screen position (px) of world point p for viser's perspective camera (vertical fov)."""
-    pos, look, up = (np.asarray(x, float) for x in (cam.position, cam.look_at, cam.up_direction))
-    f = look - pos
-    f /= np.linalg.norm(f)
-    r = np.cross(f, up)
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    d = np.asarray(p, float) - pos
-    x, y, z = d @ r, d @ u, d @ f
-    t = math.tan(cam.fov / 2)
-    return w / 2 + (x / (z * t)) * (h / 2), h / 2 - (y / (z * t)) * (h / 2)
 
 
 def test_clicking_a_sphere_of_the_3d_front_selects_that_design(page, explorer, shots_dir):

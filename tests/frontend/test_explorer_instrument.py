@@ -93,9 +93,16 @@ def test_close_table_i_labels_go_to_opposite_sides():
            {"inv_volume": 2.0, "gamma_pt": 3.0}, {"inv_volume": 2.02, "gamma_pt": 2.98}]
     pos = label_positions(pts)
     assert pos[0] != pos[1] and pos[2] != pos[3]
-    for i, j in ((0, 1), (2, 3)):  # one above and one below, one left and one right
+    for i, j in ((0, 1), (2, 3)):  # one above and one below
         assert {pos[i].split()[0], pos[j].split()[0]} == {"top", "bottom"}
-        assert {pos[i].split()[1], pos[j].split()[1]} == {"left", "right"}
+    # the two clusters label away from each other (a wide front's axes put them ~60 px apart: alternating
+    # left/right along the order let mogeo_1's upper-left label meet mogeo_2's)
+    assert [p.split()[1] for p in pos] == ["left", "left", "right", "right"]
+    # with the far (0.5, pi/4) first (KCI off): the middle one goes left, each side still alternates
+    five = [{"inv_volume": 0.1, "gamma_pt": 9.0}] + pts
+    assert label_positions(five) == ["top left", "bottom left", "top left", "top right", "bottom right"]
+    # of a close pair the one higher on the plot is labelled above it, the lower one below
+    assert [p.split()[0] for p in label_positions(pts)] == ["bottom", "top", "top", "bottom"]
     assert label_positions([{"inv_volume": 1.0, "gamma_pt": 1.0}]) == ["top center"]
 
 

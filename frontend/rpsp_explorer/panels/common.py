@@ -14,7 +14,7 @@ import viser
 from .. import plots
 from ..client import ApiClient
 from ..drawing import FrontPlot3D, ManipulatorView, WorkspaceCloud
-from ..shared import Shared
+from ..shared import TERMINAL, Shared
 from ..state import SessionState
 
 #: The dropdown entry that selects nothing.
@@ -118,10 +118,82 @@ class Panel:
             for ph, attr, fig, aspect in self._deferred:
                 with self.tab:
                     h = self.gui.add_plotly(fig, aspect=aspect, order=ph.order)
-                ph.remove()
+                # hidden, not removed: viser's client applies a batch's GUI updates after its adds and removes,
+                # so a placeholder created, updated and removed within one batch (a tab built just before its
+                # plots) logged "Tried to update non-existent component" for the update
+                ph.visible = False
                 setattr(self, attr, h)
             self._deferred = []
         self.plots_ready()
 
     def plots_ready(self) -> None:
         """Hook: fill the new plots with what was loaded before they existed."""
+
+
+class OneJobPanel(Panel):
+    """A panel that runs at most one job of this page at a time (``job_id``): :meth:`start` submits it
+    (``POST /jobs``), :meth:`poll` looks at it every ``poll_s`` on the session's timer until it ends (or the
+    page closes), :meth:`cancel_job` asks the API to cancel it. The panel's ``btn_run``, ``btn_cancel``,
+    ``progress`` and ``md_job`` follow; the subclass words the lines and says what a success shows."""
+
+    #: seconds between two polls of the running job's status
+    poll_s = 0.3
+    #: what a second "Run" while one runs says
+    busy = "a job from this page is still running; cancel it first"
+    job_id: str | None = None
+
+    def submitted_line(self, job_id: str, body: dict) -> str:
+        return f"job `{job_id}` ({body['kind']}) submitted"
+
+    def status_line(self, job_id: str, status: str, pct: float, message: str) -> str:
+        return f"job `{job_id}`: **{status}** — progress: {pct:.0f} % {message}"
+
+    def cancel_line(self, job_id: str, status: str) -> str:
+        return f"job `{job_id}`: cancel requested ({status})"
+
+    def job_succeeded(self, job_id: str) -> None:
+        """What the page shows of a job that succeeded (run on the session's executor)."""
+
+    def start(self, body: dict) -> str | None:
+        """Submit ``body`` as this page's job and start polling it; None (and an error shown) while one runs."""
+        if self.job_id is not None:
+            self.session.error(self.busy)
+            return None
+        job_id = self.api.submit_job(body)["id"]
+        self.shared.register_job(job_id, body, owner=self.state.name)
+        self.job_id = job_id
+        self.btn_cancel.disabled, self.btn_run.disabled = False, True
+        self.progress.value = 0.0
+        self.md_job.content = self.submitted_line(job_id, body)
+        self.run(self.poll, job_id)
+        return job_id
+
+    def poll(self, job_id: str) -> None:
+        """One look at the job's status; the next in ``poll_s`` until it ends; :meth:`job_succeeded` then."""
+        try:
+            status = self.api.job(job_id)
+            pct = 100.0 * float(status.get("progress") or 0.0)
+            self.progress.value = pct
+            st = status.get("status")
+            self.md_job.content = self.status_line(job_id, st, pct, status.get("message") or "")
+        except Exception:  # reported by the executor's guard; the page can start another job
+            self._finished()
+            raise
+        if st not in TERMINAL and not self.state.closed:
+            self.state.after(self.poll_s, self.poll, job_id)
+            return
+        self._finished()
+        self.shared.mark_finished(job_id, status)
+        if st == "succeeded" and not self.state.closed:
+            self.progress.value = 100.0
+            self.job_succeeded(job_id)
+
+    def _finished(self) -> None:
+        self.job_id = None
+        self.btn_cancel.disabled, self.btn_run.disabled = True, False
+
+    def cancel_job(self) -> None:
+        if self.job_id:
+            job_id = self.job_id
+            st = self.api.cancel_job(job_id)
+            self.md_job.content = self.cancel_line(job_id, st.get("status"))

@@ -1,5 +1,5 @@
-"""The "Design (a, α)" section of the Design tab: a, α, preset, KCI threshold and evaluation resolution
-("Apply design"), and the selected design's V_T, 1/V_T, Γ_pt, h range, KCI max and feasible points from
+"""The "Design (a, α)" section of the Design tab: a, α (and one slider per further variable of a selected
+N-variable design, bounded by its job's bounds), preset, KCI threshold and evaluation resolution ("Apply design"), and the selected design's V_T, 1/V_T, Γ_pt, h range, KCI max and feasible points from
 ``POST /designs/evaluate``; also the evaluation of the Table I designs shown on both front plots."""
 
 from __future__ import annotations
@@ -9,7 +9,9 @@ import time
 
 from rpsp.model import TABLE_I_DESIGNS
 
+from .. import nvar
 from ..client import ApiError
+from ..client import design as design_obj
 from ..state import Latest, log
 from .common import Panel, fmt, out_of_range
 
@@ -42,6 +44,11 @@ class DesignPanel(Panel):
             self.sl_alpha = g.add_slider("α (rad)", 0.0, round(math.pi / 2, 4), 0.005, st.alpha)
             self.sl_a.on_update(self._on_slider)
             self.sl_alpha.on_update(self._on_slider)
+            # one slider per further variable of a selected N-variable design (hidden for an (a, α) design)
+            self.fold_vars = g.add_folder("Design variables of the job", expand_by_default=True, visible=False)
+            #: name -> slider of the shown further variables; the (name, lo, hi) they were made for
+            self.var_sliders: dict = {}
+            self._var_key: tuple = ()
             self.dd_preset = g.add_dropdown("Preset", ["default", "paper"], initial_value="default")
             self.num_kci = g.add_number("KCI threshold", 0.05, min=0.0, max=1.0, step=0.01,
                                         hint="kci_min (eq. 96g); the preset's value unless changed")
@@ -60,13 +67,45 @@ class DesignPanel(Panel):
         if (a, alpha) == (self.state.a, self.state.alpha):
             return
         self.session.preview_design(a, alpha)  # drawn now, at the current pose
-        self.live.submit((a, alpha))
+        self.live.submit(self._live_value(a, alpha))
 
-    def _live_work(self, design: tuple[float, float], seq: int) -> None:
+    def _on_var_slider(self, event, name: str) -> None:
+        """A further variable's slider moved: the design's parameter, then the same live path as a and α."""
+        if event.client is None:
+            return
+        h = self.var_sliders.get(name)
+        if h is None:
+            return
+        v = float(hit[0]) if (hit := out_of_range(h)) else float(h.value)
+        st = self.state
+        with st.lock:
+            if st.design_params.get(name) == v:
+                return
+            st.design_params = {**st.design_params, name: v}
+        self.session.preview_design(st.a, st.alpha)  # the machine of the new parameters (model_for with them)
+        self.live.submit(self._live_value(st.a, st.alpha))
+
+    def _live_value(self, a: float, alpha: float) -> tuple:
+        """What the live path evaluates: (a, α, the design's parameters as sorted pairs)."""
+        return float(a), float(alpha), tuple(sorted((self.state.params() or {}).items()))
+
+    def _live_design(self, value: tuple) -> dict:
+        a, alpha, *rest = value
+        if not rest:
+            return self.state.design(a, alpha)
+        return design_obj(a, alpha, self.state.preset, dict(rest[0]) or None)
+
+    def _is_current(self, value: tuple) -> bool:
+        st = self.state
+        a, alpha, *rest = value
+        same = (a, alpha) == (st.a, st.alpha)
+        return same and (not rest or rest[0] == tuple(sorted((st.params() or {}).items())))
+
+    def _live_work(self, design: tuple, seq: int) -> None:
         """The newest dragged design at coarse; shown unless its refined numbers are already up."""
-        a, alpha = design
+        a, alpha = design[:2]
         t0 = time.perf_counter()
-        ev = self.shared.evaluate(self.state.design(a, alpha), LIVE_RESOLUTION)
+        ev = self.shared.evaluate(self._live_design(design), LIVE_RESOLUTION)
         self.state.timings.setdefault("live_eval_s", []).append(time.perf_counter() - t0)
         if seq <= self._refined_seq:
             return  # the refined numbers of this or a later move are up (answers come in move order)
@@ -74,12 +113,12 @@ class DesignPanel(Panel):
         self.session.panels.pose.set_h_range(ev.get("h_range"))
         self._mark(ev, a, alpha, refresh=False)
 
-    def _live_rest(self, design: tuple[float, float], seq: int) -> None:
+    def _live_rest(self, design: tuple, seq: int) -> None:
         """The slider rests: the same design at standard (or fine when chosen), marked so."""
-        a, alpha = design
+        a, alpha = design[:2]
         res = self.resolution if self.resolution == "fine" else REST_RESOLUTION
-        ev = self.shared.evaluate(self.state.design(a, alpha), res)
-        if seq != self.live.seq or (a, alpha) != (self.state.a, self.state.alpha):
+        ev = self.shared.evaluate(self._live_design(design), res)
+        if seq != self.live.seq or not self._is_current(design):
             return  # moved again meanwhile
         self._refined_seq = seq
         self.show_evaluation(ev, a, alpha, res)
@@ -110,8 +149,35 @@ class DesignPanel(Panel):
         self.session.set_design(float(self.sl_a.value), float(self.sl_alpha.value))
 
     def show_selected(self) -> None:
-        """The inputs show the selected design."""
+        """The inputs show the selected design (one slider per further variable of an N-variable design)."""
         self.sl_a.value, self.sl_alpha.value = round(self.state.a, 4), round(self.state.alpha, 4)
+        self.show_variables()
+
+    def show_variables(self) -> None:
+        """A slider per variable of the selected design's job but a and α (the Spec tab's shown job; bounds
+        from the job), at the design's values; none, and the folder hidden, for an (a, α) design."""
+        job = nvar.shown_job(self.session)
+        rows = nvar.slider_variables(job[1], self.state.design_params) if job is not None else []
+        key = tuple((n, lo, hi) for n, lo, hi, _ in rows)
+        with self.lock:
+            if key != self._var_key:
+                for h in self.var_sliders.values():
+                    h.remove()
+                self.var_sliders = {}
+                space = getattr(vars(self.session.panels).get("spec"), "space", None)
+                with self.fold_vars:
+                    for n, lo, hi, v in rows:
+                        unit = space.unit(n) if space is not None else ""
+                        h = self.gui.add_slider(f"{n} ({unit})" if unit else n, lo, hi, nvar.slider_step(lo, hi),
+                                                min(max(v, lo), hi), hint=f"{n}: the job's bounds [{lo:g}, {hi:g}]")
+                        h.on_update(self._range_guard)
+                        h.on_update(lambda e, name=n: self._on_var_slider(e, name))
+                        self.var_sliders[n] = h
+                self._var_key = key
+            else:
+                for n, lo, hi, v in rows:
+                    self.var_sliders[n].value = min(max(v, lo), hi)
+            self.fold_vars.visible = bool(rows)
 
     def evaluate(self, a: float, alpha: float) -> dict:
         """The API's evaluation of (a, α) with the selected preset and KCI, at this panel's resolution."""
@@ -145,8 +211,9 @@ class DesignPanel(Panel):
         hr = ev.get("h_range") or [None, None]
         empty = f" — **empty workspace**: {ev.get('empty_reason') or ''}" if ev.get("empty") else ""
         sigma = " (± one σ, the API's error estimate)" if ev.get("volume_error") is not None else ""
+        extra = "".join(f", {n} = {st.design_params[n]:.4g}" for n in self.var_sliders if n in st.design_params)
         self.md_design.content = (
-            f"**Selected design** a = {a:.4f} m, α = {alpha:.4f} rad, preset `{st.preset}`{empty} "
+            f"**Selected design** a = {a:.4f} m, α = {alpha:.4f} rad{extra}, preset `{st.preset}`{empty} "
             f"— **({label or self.resolution})**\n\n"
             f"| V_T (m·rad³) | 1/V_T | Γ_pt | h range (m) | KCI max | feasible pts |\n|---|---|---|---|---|---|\n"
             f"| {pm(ev.get('volume'), ev.get('volume_error'))} | {fmt(ev.get('inv_volume'))} | "

@@ -7,19 +7,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..shared import TERMINAL
-from .common import Panel
-
-#: Seconds between two polls of the running job's status.
-POLL_S = 0.3
+from .common import OneJobPanel
 
 
-class JobsPanel(Panel):
+class JobsPanel(OneJobPanel):
     """At most one running job per page (``job_id``), polled on the session's timer."""
 
     def build(self) -> None:
         g = self.gui
-        self.job_id: str | None = None
         self.dd_algo = g.add_dropdown("Algorithm", ["mogeo", "mopso", "nsga2", "sweep"], initial_value="mogeo")
         self.num_pop = g.add_number("Population", 8, min=2, max=500, step=1)
         self.num_iter = g.add_number("Iterations", 3, min=0, max=1000, step=1)
@@ -75,46 +70,7 @@ class JobsPanel(Panel):
         return spec
 
     def run_job(self) -> None:
-        if self.job_id is not None:
-            self.session.error("a job from this page is still running; cancel it first")
-            return
-        spec = self.job_spec()
-        created = self.api.submit_job(spec)
-        job_id = created["id"]
-        self.shared.register_job(job_id, spec, owner=self.state.name)
-        self.job_id = job_id
-        self.btn_cancel.disabled = False
-        self.btn_run.disabled = True
-        self.progress.value = 0.0
-        self.md_job.content = f"job `{job_id}` ({spec['kind']}) submitted"
-        self.run(self.poll, job_id)
+        self.start(self.job_spec())
 
-    def poll(self, job_id: str) -> None:
-        """One look at the job's status; the next in ``POLL_S`` until it ends (or the page closes)."""
-        try:
-            status = self.api.job(job_id)
-            pct = 100.0 * float(status.get("progress") or 0.0)
-            self.progress.value = pct
-            st = status.get("status")
-            self.md_job.content = f"job `{job_id}`: **{st}** — progress: {pct:.0f} % {status.get('message') or ''}"
-        except Exception:  # reported by the executor's guard; the page can start another job
-            self._finished()
-            raise
-        if st not in TERMINAL and not self.state.closed:
-            self.state.after(POLL_S, self.poll, job_id)
-            return
-        self._finished()
-        if st == "succeeded" and not self.state.closed:
-            self.progress.value = 100.0
-            self.shared.mark_finished(job_id, status)
-            self.session.panels.front.show_job(job_id)
-
-    def _finished(self) -> None:
-        self.job_id = None
-        self.btn_cancel.disabled = True
-        self.btn_run.disabled = False
-
-    def cancel_job(self) -> None:
-        if self.job_id:
-            st = self.api.cancel_job(self.job_id)
-            self.md_job.content = f"job `{self.job_id}`: cancel requested ({st.get('status')})"
+    def job_succeeded(self, job_id: str) -> None:
+        self.session.panels.front.show_job(job_id)
