@@ -18,6 +18,19 @@ import viser.transforms as vtf
 from rpsp.kinematics import inverse_kinematics
 from rpsp.model import make_model
 
+
+def remove_handles(*handles) -> None:
+    """Remove scene handles from the scene, skipping ``None`` and handles already gone (a client that left
+    takes its scene with it)."""
+    for h in handles:
+        if h is None:
+            continue
+        try:
+            h.remove()
+        except Exception:  # noqa: BLE001 - already gone
+            pass
+
+
 # ---- colours -------------------------------------------------------------------------------------------
 BASE = (120, 120, 130)
 AXIS = (230, 170, 40)
@@ -137,12 +150,8 @@ class ManipulatorView:
         self.d_sc = np.asarray(model.d_sc, float)
 
     def remove(self) -> None:
-        for h in [self.base, *self.axes, *self.cyl, *self.pis, *self.why, *self.blocks, *self.guides, self.ps_sleeve,
-                  self.ps_leg, self.platform, self.cabin, self.post]:
-            try:
-                h.remove()
-            except Exception:  # noqa: BLE001 - already gone
-                pass
+        remove_handles(self.base, *self.axes, *self.cyl, *self.pis, *self.why, *self.blocks, *self.guides,
+                       self.ps_sleeve, self.ps_leg, self.platform, self.cabin, self.post)
 
     def rebuild(self, model) -> None:
         """Redraw for a new design (base radius and R joints move). When only the base changed (a, α: the

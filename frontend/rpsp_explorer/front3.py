@@ -12,7 +12,7 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from .drawing import SELECTED, SOLID, SPHERE_F, SPHERE_V, WORKSPACE_ORIGIN, nice_ticks
+from .drawing import SELECTED, SOLID, SPHERE_F, SPHERE_V, WORKSPACE_ORIGIN, nice_ticks, remove_handles
 
 #: Where the cube of the 3-objective front stands (m; its corner at the three axes' origin): above the
 #: workspace cloud (the design map stands above the 2-objective front plot), in view of the initial camera
@@ -79,20 +79,9 @@ class FrontPlot3Obj:
         self.values = np.zeros((0, 3))
 
     def clear(self) -> None:
-        for h in self._handles:
-            try:
-                h.remove()
-            except Exception:  # noqa: BLE001 - already gone
-                pass
+        remove_handles(*self._handles, self.points, self.mark_handle)
         self._handles = []
-        for attr in ("points", "mark_handle"):
-            h = getattr(self, attr)
-            if h is not None:
-                try:
-                    h.remove()
-                except Exception:  # noqa: BLE001
-                    pass
-                setattr(self, attr, None)
+        self.points = self.mark_handle = None
         self.tick_texts = [[], [], []]
         self.axis_titles = []
         self.values = np.zeros((0, 3))
@@ -211,14 +200,8 @@ class EnvelopeBox:
         self.corners: np.ndarray | None = None  #: the box's scene edges as last drawn (tests read them)
 
     def remove(self) -> None:
-        for attr in ("lines", "label", "worst"):
-            h = getattr(self, attr)
-            if h is not None:
-                try:
-                    h.remove()
-                except Exception:  # noqa: BLE001
-                    pass
-                setattr(self, attr, None)
+        remove_handles(self.lines, self.label, self.worst)
+        self.lines = self.label = self.worst = None
         self.corners = None
 
     def set(self, envelope: dict | None, phi_z_ref: float, contained: bool | None = None,
