@@ -51,4 +51,7 @@ def warmup() -> None:
     grid_feasible(m, q[:, 0], q[:, 1], q[:, 2], q[:, 3])
     maximise_power_fast(S, *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5,
                         restart_ratio=0.75)
+    # a tensor whose coefficients single precision cannot hold takes the double-precision search product
+    maximise_power_fast(np.zeros_like(S), *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5,
+                        restart_ratio=0.75)
     lambda_fast(m, q, *_search_design(), n_starts=3, tol=1e-10, max_iter=50, separation=0.5, restart_ratio=0.75)

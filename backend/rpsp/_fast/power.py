@@ -309,6 +309,37 @@ def _tensor_coeffs_kernel(q, p, dirs, pair_i, pair_j, S, C):
         _coeffs1(S[n], C[n])
 
 
+@kernel
+def _coeffs_f32(C, C32):
+    """C32 = C in single precision for the global search product; False where a pose's largest |coefficient|
+    is not inside (1e-30, 1e30) (single precision would overflow, underflow, or C is not finite: then the
+    caller's product runs in double precision, as the numpy reference's)."""
+    for n in range(C.shape[0]):
+        cm = 0.0
+        for m in range(C.shape[1]):
+            a = abs(C[n, m])
+            C32[n, m] = C[n, m]
+            if not (a <= cm):  # NaN propagates
+                cm = a
+        if not (1e-30 < cm < 1e30):
+            return False
+    return True
+
+
+def _search_product(C, M, M32, C32, PK, PK32):
+    """P at the K design directions for the monomial coefficients C (m, 20): C @ M as one BLAS product, in
+    single precision where :func:`_coeffs_f32` allows (sgemm takes half of dgemm's 0.38 µs a pose; the
+    product only ranks directions for the argmax and the restart candidates, every refinement and λ are in
+    double precision: λ_pt at the 11,540 feasible `standard` poses of (0.83, 0.46) came out bitwise equal).
+    Returns the (m, K) block."""
+    m = C.shape[0]
+    if _coeffs_f32(C, C32[:m]):
+        np.matmul(C32[:m], M32, out=PK32[:m])
+        return PK32[:m]
+    np.matmul(C, M, out=PK[:m])
+    return PK[:m]
+
+
 #: Poses per BLAS product C @ M in :func:`maximise_power_fast` (keeps the (chunk, K) block in cache).
 MAXIMISE_CHUNK = 512
 #: Poses per chunk of :func:`lambda_fast`.
@@ -334,8 +365,8 @@ def _one_blas_thread():
 def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndarray, n_starts: int, tol: float,
                         max_iter: int, separation: float, restart_ratio: float):
     """(λ on the unit sphere, maximiser, residual) per pose: compiled twin of the objectives' maximiser.
-    The global search C (chunk, 20) @ M (20, K) is a BLAS product (0.25 µs per pose single-threaded; the
-    compiled loops tried took 0.9-1.7 µs). Returns (λ, maximiser, residual, most refinement iterations)."""
+    The global search C (chunk, 20) @ M (20, K) is a BLAS product (:func:`_search_product`; dgemm took
+    0.25-0.38 µs per pose single-threaded, the compiled loops tried 0.9-1.7 µs). Returns (λ, maximiser, residual, most refinement iterations)."""
     S = np.ascontiguousarray(S, dtype=float)
     N = S.shape[0]
     U = np.ascontiguousarray(U)
@@ -345,15 +376,16 @@ def maximise_power_fast(S: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndar
     res = np.empty(N)
     C = np.empty((N, 20))
     _monomial_coeffs(S, C)
-    PK = np.empty((min(N, MAXIMISE_CHUNK), M.shape[1]))
+    n0 = min(N, MAXIMISE_CHUNK)
+    PK, PK32, C32 = np.empty((n0, M.shape[1])), np.empty((n0, M.shape[1]), np.float32), np.empty((n0, 20), np.float32)
+    M32 = M.astype(np.float32)
     n_starts = int(min(n_starts, 8))
     cos_sep = float(np.cos(separation))
     iters = np.zeros(1, dtype=np.int64)
     with _one_blas_thread():
         for s0 in range(0, N, MAXIMISE_CHUNK):
             s1 = min(N, s0 + MAXIMISE_CHUNK)
-            pk = PK[:s1 - s0]
-            np.matmul(C[s0:s1], M, out=pk)
+            pk = _search_product(C[s0:s1], M, M32, C32, PK, PK32)
             _maximise_kernel(S[s0:s1], C[s0:s1], U, pk, NB, n_starts, float(tol), int(max_iter), cos_sep,
                              float(restart_ratio), lam[s0:s1], nu[s0:s1], res[s0:s1], iters)
     return lam, nu, res, int(iters[0])
@@ -374,7 +406,8 @@ def lambda_fast(model, q: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndarr
     n0 = min(N, LAMBDA_CHUNK)
     S = np.empty((n0, 4, 4, 4))
     C = np.empty((n0, 20))
-    PK = np.empty((n0, M.shape[1]))
+    PK, PK32, C32 = np.empty((n0, M.shape[1])), np.empty((n0, M.shape[1]), np.float32), np.empty((n0, 20), np.float32)
+    M32 = M.astype(np.float32)
     p = pack(model)
     args = (int(min(n_starts, 8)), float(tol), int(max_iter), float(np.cos(separation)), float(restart_ratio))
     with _one_blas_thread():
@@ -382,6 +415,6 @@ def lambda_fast(model, q: np.ndarray, U: np.ndarray, M: np.ndarray, NB: np.ndarr
             s1 = min(N, s0 + LAMBDA_CHUNK)
             m = s1 - s0
             _tensor_coeffs_kernel(q[s0:s1], p, _DIRS, _PAIR_I, _PAIR_J, S[:m], C[:m])
-            np.matmul(C[:m], M, out=PK[:m])
-            _maximise_kernel(S[:m], C[:m], U, PK[:m], NB, *args, lam[s0:s1], nu[s0:s1], res[s0:s1], iters)
+            pk = _search_product(C[:m], M, M32, C32, PK, PK32)
+            _maximise_kernel(S[:m], C[:m], U, pk, NB, *args, lam[s0:s1], nu[s0:s1], res[s0:s1], iters)
     return lam, nu, res, int(iters[0])
