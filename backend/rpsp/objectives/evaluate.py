@@ -285,9 +285,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
                                 iflat, flat, idx, fs, jit, cnt, rows, offs, step, lam_tol, all_centres, n_sub)
         if out is not None:
             return out
-    k = np.minimum((rng.random(len(rows)) * cnt[rows]).astype(np.int64), cnt[rows] - 1)
-    pick = np.argmax(np.cumsum(fs[rows], axis=1) > k[:, None], axis=1)
-    pos = jit[rows] + offs[pick]                     # sampled point's offset from its cell centre (cells)
+    pos = _feasible_subpoint(rng, fs, cnt, jit, offs, rows)  # sampled point's offset from its cell centre (cells)
     q_s = lat.poses(idx[rows] + off0) + pos * step
     bare = np.flatnonzero(centre & (cnt == 0))
     q_i = lat.poses(np.stack(np.unravel_index(iflat, pshape), axis=1) - 1 + off0)
@@ -295,9 +293,7 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     lam_all, resid_all = pm.lam, pm.residual
     n_i, n_s = len(q_i), len(q_s)
     lam_s = lam_all[n_i:n_i + n_s]
-    if n_s and not np.all(np.isfinite(lam_s)):  # a feasible pose where λ is undefined: the others' mean
-        good = np.isfinite(lam_s)
-        lam_s[~good] = np.mean(lam_s[good]) if good.any() else 0.0
+    _fill_undefined(lam_s)
     L = np.full(Fp.size, np.nan)   # λ used per cell (NaN: none)
     W = np.zeros(Fp.size)          # weight (feasible fraction) per cell
     L[iflat] = lam_all[:n_i]
@@ -351,6 +347,22 @@ def _supersampled(model: Model, ws, D: float, convention: str, unit: float, seed
     var_num = float(np.sum(var_f * (lb - gamma) ** 2) + np.sum(frac ** 2 * s2 * (cnt > 0)))
     gamma_sigma = math.sqrt(var_num / cells ** 2 + (CURVATURE_UNCERTAINTY * corr / cells) ** 2)
     return volume, float(gamma), lam_cells, resid_all, vol_sigma, gamma_sigma, n_sub, lam_all, None
+
+
+def _feasible_subpoint(rng, fs: np.ndarray, cnt: np.ndarray, jit: np.ndarray, offs: np.ndarray,
+                       rows: np.ndarray) -> np.ndarray:
+    """(len(rows), 4) offsets from their cell centres (cells) of one feasible sub-point per sampled cell
+    ``rows`` (each with cnt > 0 of them), picked uniformly: the cell's shift ``jit`` plus its sub-cell's."""
+    k = np.minimum((rng.random(len(rows)) * cnt[rows]).astype(np.int64), cnt[rows] - 1)
+    pick = np.argmax(np.cumsum(fs[rows], axis=1) > k[:, None], axis=1)
+    return jit[rows] + offs[pick]
+
+
+def _fill_undefined(lam: np.ndarray) -> None:
+    """λ undefined at a feasible pose (NaN): the mean of the others there, in place (0 if none is defined)."""
+    good = np.isfinite(lam)
+    if not good.all():
+        lam[~good] = np.mean(lam[good]) if good.any() else 0.0
 
 
 def _pack16(fs: np.ndarray) -> np.ndarray:
@@ -412,8 +424,8 @@ def _stratified_sample(rng, cw: np.ndarray, lam_at, tol: float, grid_var=None):
     with n_S ≥ 2·LAMBDA_SPLIT split into LAMBDA_SPLIT strata. A sample whose relative σ misses t by more than
     LAMBDA_SLACK is drawn afresh, allocated by its own strata's spreads, up to LAMBDA_ROUNDS samples.
 
-    Returns (∫λ estimate, its variance, stratum starts, stratum means, λ draws evaluated, the last sample's
-    λ) or None where the sample would need more than half as many draws as cells."""
+    Returns (∫λ estimate, its variance, stratum starts, stratum means, λ draws evaluated) or None where the
+    sample would need more than half as many draws as cells."""
     n_pop = len(cw)
 
     def draw(start, end, n_s):
@@ -469,7 +481,7 @@ def _stratified_sample(rng, cw: np.ndarray, lam_at, tol: float, grid_var=None):
         wn = tot * sg
         n_new = (float(wn.sum()) / (t * num)) ** 2 * LAMBDA_SLACK
         n_s = np.maximum(2, np.ceil(n_new * wn / wn.sum())).astype(np.int64)
-    return num, var, start, ym, n_eval, lam
+    return num, var, start, ym, n_eval
 
 
 def _stratified_gamma(model, D, convention, unit, rng, lat, off0, pshape, Fp, iflat, flat, idx, fs, jit, cnt, rows,
@@ -503,15 +515,10 @@ def _stratified_gamma(model, D, convention, unit, rng, lat, off0, pshape, Fp, if
         off = rng.random((len(pos), 4)) - 0.5                 # unsampled cells: uniform in the cell
         b = r >= 0
         if b.any():                                           # sampled cells: a random feasible sub-point
-            rb = r[b]
-            k = np.minimum((rng.random(len(rb)) * cnt[rb]).astype(np.int64), cnt[rb] - 1)
-            pick = np.argmax(np.cumsum(fs[rb], axis=1) > k[:, None], axis=1)
-            off[b] = jit[rb] + offs[pick]
+            off[b] = _feasible_subpoint(rng, fs, cnt, jit, offs, r[b])
         pm = power_maximum(model, lat.poses(pidx[pos]) + off * step, D=D, convention=convention)
         lam = pm.lam.copy()
-        good = np.isfinite(lam)
-        if not good.all():  # a pose where λ is undefined: the others' mean
-            lam[~good] = np.mean(lam[good]) if good.any() else 0.0
+        _fill_undefined(lam)
         seen.append(lam), resid_l.append(pm.residual)
         return lam
 
@@ -522,7 +529,7 @@ def _stratified_gamma(model, D, convention, unit, rng, lat, off0, pshape, Fp, if
     out = _stratified_sample(rng, np.cumsum(w), lam_at, lam_tol, grid_var)
     if out is None:
         return None
-    num, var, start, ym, n_eval, _ = out
+    num, var, start, ym, n_eval = out
     gamma = num / cells
     gamma_sigma = math.sqrt(var + grid_var(start, ym, gamma)) / cells
     lam_seen = np.concatenate(seen)

@@ -404,10 +404,9 @@ def _probe_report(model: Model, lat: Lattice, axes: tuple[np.ndarray, ...], stat
         counts += violated.sum(axis=0)
         n += len(q_p)
         k = int(np.argmin(violation))
-        qk, vk = q_p[k].tolist(), list(violated[k])
         if best is None or violation[k] < best["violation"]:
-            best = {"violation": float(violation[k]), "q": qk,
-                    "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, vk) if v]}
+            best = {"violation": float(violation[k]), "q": q_p[k].tolist(),
+                    "violated": [nm for nm, v in zip(CONSTRAINT_NAMES, violated[k]) if v]}
     best.update(counts={nm: int(c) for nm, c in zip(CONSTRAINT_NAMES, counts)}, n_probe=int(n))
     return best
 
