@@ -22,6 +22,7 @@ import os
 import socket
 import threading
 import uuid
+from collections.abc import Callable
 from datetime import datetime, timezone
 
 from rpsp.optimize import run_optimizer
@@ -161,51 +162,43 @@ class JobRunner:
             self.store.finish(job_id, FAILED, f"chunk {index}: {exc.__class__.__name__}: {exc}")
 
     def _evaluate_rows(self, part: list[dict], resolution) -> list[dict]:
-        """One row per design, each through the cache. A design whose evaluation raises gets a failed row
-        with the reason (the job goes on); when the chunk's soft time limit fires, the design being
-        evaluated and those after it get failed rows saying so. Outages (:class:`ServiceUnavailable`) and
-        the worker's own shutdown propagate."""
-        rows: list[dict] = []
-        for j, d in enumerate(part):
-            try:
-                v = evaluate_cached([d], resolution, self.cache, compute=self.executor.compute)[0]
-                rows.append(design_row(v))
-            except ServiceUnavailable:
-                raise
-            except Exception as exc:
-                if _is_time_limit(exc):
-                    limit = getattr(self.settings, "chunk_soft_time_limit_s", None)
-                    rows.append(failed_row(d, f"evaluation exceeded the chunk time limit ({limit} s)"))
-                    rows += [failed_row(x, f"not evaluated: the chunk time limit ({limit} s) was spent on "
-                                            f"the design before it") for x in part[j + 1:]]
-                    break
-                log.exception("design %s failed", {k: d.get(k) for k in ("a", "alpha")})
-                rows.append(failed_row(d, f"{exc.__class__.__name__}: {exc}"))
-        return rows
+        """One row per design, each through the cache (:meth:`_rows_each`)."""
+        def rows_of(d):
+            return [design_row(evaluate_cached([d], resolution, self.cache, compute=self.executor.compute)[0])]
+
+        return self._rows_each(part, rows_of, failed_row,
+                               lambda d: f"design {({k: d.get(k) for k in ('a', 'alpha')})}")
 
     def _sample_rows(self, spec: dict, part: list[dict]) -> list[dict]:
-        """A sample job's rows of ``part``, design by design through the cache (a failing design gets a
-        failed row with the reason, as in a sweep)."""
+        """A sample job's rows of ``part``, design by design through the cache (:meth:`_rows_each`)."""
         def evaluate_fn(designs, resolution):
             return evaluate_cached(designs, resolution, self.cache, compute=self.executor.compute)
 
         def failed(d, reason):
             return dict(failed_row(d, reason), variables=d.get("variables"))
 
+        return self._rows_each(part, lambda d: design_jobs.sample_rows(spec, [d], evaluate_fn), failed,
+                               lambda d: f"sample design {d.get('variables')}")
+
+    def _rows_each(self, part: list[dict], rows_of: Callable, failed: Callable, label: Callable) -> list[dict]:
+        """``rows_of(d)`` for each design d of ``part``. A design whose evaluation raises gets the row
+        ``failed(d, reason)`` (the job goes on); when the chunk's soft time limit fires, the design being
+        evaluated and those after it get failed rows saying so. Outages (:class:`ServiceUnavailable`) and
+        the worker's own shutdown propagate."""
         rows: list[dict] = []
         for j, d in enumerate(part):
             try:
-                rows += design_jobs.sample_rows(spec, [d], evaluate_fn)
+                rows += rows_of(d)
             except ServiceUnavailable:
                 raise
             except Exception as exc:
-                if _is_time_limit(exc):  # as in a sweep: this design and the rest of the chunk fail, the job goes on
+                if _is_time_limit(exc):
                     limit = getattr(self.settings, "chunk_soft_time_limit_s", None)
                     rows.append(failed(d, f"evaluation exceeded the chunk time limit ({limit} s)"))
-                    rows += [failed(x, f"not evaluated: the chunk time limit ({limit} s) was spent on the "
-                                       "design before it") for x in part[j + 1:]]
+                    rows += [failed(x, f"not evaluated: the chunk time limit ({limit} s) was spent on "
+                                       f"the design before it") for x in part[j + 1:]]
                     break
-                log.exception("sample design %s failed", d.get("variables"))
+                log.exception("%s failed", label(d))
                 rows.append(failed(d, f"{exc.__class__.__name__}: {exc}"))
         return rows
 
