@@ -39,6 +39,10 @@ def _format_detail(detail: Any) -> str:
     return str(detail)
 
 
+#: A job's statuses from which it does not move on.
+TERMINAL = ("succeeded", "failed", "cancelled")
+
+
 def design(a: float, alpha: float, preset: str = "default", params: dict | None = None) -> dict:
     """The API's design object."""
     out: dict[str, Any] = {"a": float(a), "alpha": float(alpha), "preset": preset}

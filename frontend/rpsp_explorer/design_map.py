@@ -290,11 +290,6 @@ def axis_label(name: str, unit: str | None = None) -> str:
     return f"{sym} ({u})" if u else sym
 
 
-def axis_ticks(lo: float, hi: float, name: str) -> list[float]:
-    """Round values of a design variable inside [lo, hi] (α also at multiples of π/8 when they fit)."""
-    return nice_ticks(lo, hi, n=4)
-
-
 class MapPlane:
     """The map in the scene: one image on a vertical plane (x = the first variable across, y = the second
     up), axis ticks, a title, and markers (front, Table I, selected). Clicking the plane calls
@@ -386,13 +381,13 @@ class MapPlane:
         self._ticks, texts = [], []
         x0, x1, y0, y1 = g.extent()
         o = MAP_ORIGIN
-        for v in axis_ticks(max(x0, g.xs[0]), min(x1, g.xs[-1]), g.x):
+        for v in nice_ticks(max(x0, g.xs[0]), min(x1, g.xs[-1])):
             p = self.to_scene(np.array([v]), np.array([y0]))[0]
             texts.append(f"{v:.3g}")
             self._ticks.append(self.scene.add_label(f"{self.name}/xtick_{len(self._ticks)}", texts[-1],
                                                     position=(p[0], o[1], o[2] - 0.03), anchor="top-center",
                                                     font_screen_scale=0.8, visible=self.visible))
-        for v in axis_ticks(max(y0, g.ys[0]), min(y1, g.ys[-1]), g.y):
+        for v in nice_ticks(max(y0, g.ys[0]), min(y1, g.ys[-1])):
             p = self.to_scene(np.array([x0]), np.array([v]))[0]
             texts.append(f"{v:.3g}")
             self._ticks.append(self.scene.add_label(f"{self.name}/ytick_{len(self._ticks)}", texts[-1],

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from rpsp.model import PRESETS
 
-from .client import ApiClient, ApiError
+from .client import TERMINAL, ApiClient, ApiError, design
 from .design_map import MapGrid
 from .state import log
 
@@ -32,7 +32,6 @@ from .state import log
 DEFAULT_LEVELS = (5, 9, 17, 33)
 #: How often a running map job's status is read (s).
 POLL_S = 0.5
-TERMINAL = ("succeeded", "failed", "cancelled")
 
 
 def levels_from_env(default: tuple[int, ...] = DEFAULT_LEVELS) -> tuple[int, ...]:
@@ -108,17 +107,8 @@ class MapSpec:
     def designs(self, n: int) -> list[dict]:
         """The API's designs of the n × n grid, x-major (the evaluate_batch job's, in its rows' order)."""
         xs, ys = self.values(n)
-        base = dict(self.at)
-        out = []
-        for xv in xs:
-            for yv in ys:
-                v = {**base, self.x: float(xv), self.y: float(yv)}
-                params = {**dict(self.params), **{k: x for k, x in v.items() if k not in ("a", "alpha")}}
-                d: dict[str, Any] = {"a": v["a"], "alpha": v["alpha"], "preset": self.preset}
-                if params:
-                    d["params"] = params
-                out.append(d)
-        return out
+        return [design(a, al, self.preset, params) for xv in xs for yv in ys
+                for a, al, params in [self.design_of(xv, yv)]]
 
     def design_of(self, xv: float, yv: float) -> tuple[float, float, dict[str, float]]:
         """(a, α, parameter overrides) of the map's point (x = xv, y = yv): the design a click selects."""
@@ -166,12 +156,10 @@ class MapComputation:
         self.lock = threading.Lock()
         self._listeners: list[Callable[[MapComputation], None]] = []
         self.grid: MapGrid | None = None
-        self.level = -1                 # index in ``levels`` of the shown grid
         self.running: dict | None = None  # {n, job_id, progress, status}
         self.job_ids: list[str] = []
         self.error: str | None = None
         self.done = False
-        self.stopped = False
         self.started_at: float | None = None
         #: per finished level: {n, job_id, job_s (submit → rows read), since_start_s}
         self.timings: list[dict] = []
@@ -210,22 +198,10 @@ class MapComputation:
             self._thread = threading.Thread(target=self._run, daemon=True, name="explorer-design-map")
             self._thread.start()
 
-    def stop(self) -> None:
-        """Stop after the running job (which is cancelled)."""
-        self.stopped = True
-        job = (self.running or {}).get("job_id")
-        if job:
-            try:
-                self.api.cancel_job(job)
-            except ApiError:
-                pass
-
     def _run(self) -> None:
         try:
-            for k, n in enumerate(self.levels):
-                if self.stopped:
-                    return
-                self._level(k, n)
+            for n in self.levels:
+                self._level(n)
             self.done = True
         except Exception as exc:  # noqa: BLE001 - shown to every browser showing the map
             self.error = str(exc) if isinstance(exc, ApiError) else f"{type(exc).__name__}: {exc}"
@@ -234,7 +210,7 @@ class MapComputation:
             self.running = None
             self._notify()
 
-    def _level(self, k: int, n: int) -> None:
+    def _level(self, n: int) -> None:
         t0 = time.time()
         spec = self.spec.job_spec(n)
         job = self.api.submit_job(spec)
@@ -262,7 +238,7 @@ class MapComputation:
         cols = self.spec.columns(n, cols)
         grid = MapGrid.from_columns(cols, self.spec.x, self.spec.y, resolution=self.spec.resolution, job_id=job_id)
         with self.lock:
-            self.grid, self.level = grid, k
+            self.grid = grid
         self.timings.append({"n": n, "job_id": job_id, "job_s": time.time() - t0,
                              "since_start_s": time.time() - (self.started_at or t0)})
         self._notify()

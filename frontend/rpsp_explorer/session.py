@@ -80,9 +80,6 @@ class Panels:
         """The panels built so far, in the order of the tabs."""
         return [v for v in vars(self).values() if isinstance(v, Panel)]
 
-    def all(self) -> list:
-        return self.built()
-
 
 class _SettlingTabs:
     """The tab group while the later tabs are built: each new tab first lets the page draw the one before

@@ -9,10 +9,8 @@ from typing import Any
 
 import viser
 
-from .client import ApiClient, ApiError
+from .client import TERMINAL, ApiClient, ApiError
 from .map_jobs import MapComputation, MapSpec, levels_from_env
-
-TERMINAL = ("succeeded", "failed", "cancelled")
 
 
 class Shared:
@@ -94,8 +92,9 @@ class Shared:
                 if j.get("created_at"):
                     self.jobs[j["id"]]["order"] = str(j["created_at"])
 
-    def finished_jobs(self) -> list[dict]:
-        """Succeeded optimise/sweep jobs, oldest first (refreshing the status of unfinished ones)."""
+    def finished_jobs(self, where=None) -> list[dict]:
+        """Succeeded jobs that ``where(job)`` keeps (default: optimise and sweep jobs), oldest first
+        (refreshing the status of unfinished ones)."""
         with self.lock:
             pending = [j["id"] for j in self.jobs.values() if j["status"] not in TERMINAL]
         for jid in pending:
@@ -105,7 +104,8 @@ class Shared:
             except ApiError:
                 pass
         with self.lock:
-            done = [j for j in self.jobs.values() if j["status"] == "succeeded" and j["kind"] in ("optimize", "sweep")]
+            keep = where or (lambda j: j["kind"] in ("optimize", "sweep"))
+            done = [j for j in self.jobs.values() if j["status"] == "succeeded" and keep(j)]
         return sorted(done, key=lambda j: str(j["order"]))
 
     def front_size(self, job_id: str) -> int:

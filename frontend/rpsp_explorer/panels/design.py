@@ -90,16 +90,11 @@ class DesignPanel(Panel):
         return float(a), float(alpha), tuple(sorted((self.state.params() or {}).items()))
 
     def _live_design(self, value: tuple) -> dict:
-        a, alpha, *rest = value
-        if not rest:
-            return self.state.design(a, alpha)
-        return design_obj(a, alpha, self.state.preset, dict(rest[0]) or None)
+        a, alpha, params = value
+        return design_obj(a, alpha, self.state.preset, dict(params) or None)
 
     def _is_current(self, value: tuple) -> bool:
-        st = self.state
-        a, alpha, *rest = value
-        same = (a, alpha) == (st.a, st.alpha)
-        return same and (not rest or rest[0] == tuple(sorted((st.params() or {}).items())))
+        return value == self._live_value(self.state.a, self.state.alpha)
 
     def _live_work(self, design: tuple, seq: int) -> None:
         """The newest dragged design at coarse; shown unless its refined numbers are already up."""

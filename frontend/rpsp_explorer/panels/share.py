@@ -32,7 +32,6 @@ class SharePanel(Panel):
         self.bg_map.on_click(lambda e: self.run(self.download_map, e.target.value.lower()))
         self.md_share = g.add_markdown("_The design's file holds its evaluation, and its sizing per duty cycle "
                                        "and per leg once it was checked against a spec (Spec tab)._")
-        self.last_download: tuple[str, bytes] | None = None
 
     # ---- the link --------------------------------------------------------------------------------------
     def shown_job(self) -> dict | None:
@@ -59,7 +58,6 @@ class SharePanel(Panel):
 
     # ---- downloads -------------------------------------------------------------------------------------
     def _send(self, name: str, data: bytes) -> None:
-        self.last_download = (name, data)
         export.send(self.client, name, data)
         self.md_share.content = f"Sent `{name}` ({len(data):,} bytes)."
 

@@ -14,7 +14,6 @@ from typing import Any
 
 from .. import plots, specdata
 from ..front3 import EnvelopeBox, FrontPlot3Obj
-from ..shared import TERMINAL
 from .common import NONE, OneJobPanel, fmt
 
 AXES = ("h", "φx", "φy", "φz")
@@ -40,7 +39,6 @@ class SpecPanel(OneJobPanel):
         self.front_params: dict = {}
         self.front_preset = "default"
         self.front_spec: dict | None = None  # the spec of the front's job (None: no front or a job without one)
-        self.front_result: dict = {}
         self.selected_index: int | None = None
         self._design_labels: list[str] = []
         self._job_labels: dict[str, str] = {}
@@ -337,17 +335,7 @@ class SpecPanel(OneJobPanel):
 
     def spec_jobs(self) -> list[dict]:
         """The N-variable jobs of this explorer (any page) that succeeded, oldest first."""
-        with self.shared.lock:
-            jobs = [dict(j) for j in self.shared.jobs.values() if (j.get("spec") or {}).get("objectives")]
-        for j in jobs:
-            if j["status"] not in TERMINAL:
-                try:
-                    s = self.api.job(j["id"])
-                    self.shared.mark_finished(j["id"], s)
-                    j["status"] = s.get("status")
-                except Exception:  # noqa: BLE001 - listed again at the next refresh
-                    pass
-        return sorted((j for j in jobs if j["status"] == "succeeded"), key=lambda j: str(j["order"]))
+        return self.shared.finished_jobs(lambda j: (j.get("spec") or {}).get("objectives"))
 
     def _job_label(self, j: dict) -> str:
         sp = j.get("spec") or {}
@@ -382,7 +370,7 @@ class SpecPanel(OneJobPanel):
         var, obj = specdata.names_of(res, rows)
         with self.lock:
             self.front, self.front_var, self.front_obj = rows, var, obj
-            self.front_job, self.front_result = job_id, res
+            self.front_job = job_id
             self.front_params = dict(body.get("params") or {})
             self.front_preset = body.get("preset", "default")
             self.front_spec = body.get("spec")
