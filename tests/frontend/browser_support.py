@@ -1,6 +1,6 @@
 """What the browser test modules share: a page that collects its console errors, the explorer session of a
-new page, the console messages that are not the explorer's errors, the 3D canvas's box on the page, and the
-screen position of a world point for viser's camera."""
+new page, the console messages that are not the explorer's errors, the 3D canvas's box on the page, the
+screen position of a world point for viser's camera, and a mouse click on a cell of the design map."""
 
 from __future__ import annotations
 
@@ -62,3 +62,21 @@ def project(cam, p, w, h):
     x, y, z = d @ r, d @ u, d @ f
     t = math.tan(cam.fov / 2)
     return w / 2 + (x / (z * t)) * (h / 2), h / 2 - (y / (z * t)) * (h / 2)
+
+
+def click_cell(page, s, i: int, j: int) -> None:
+    """Click cell (i, j)'s centre on session ``s``'s map plane with the mouse, the camera put back where it
+    starts (the cell of the grid drawn on the plane)."""
+    from rpsp_explorer.session import CAMERA, CAMERA_FOV
+
+    cam = s.client.camera
+    cam.position, cam.look_at, cam.up_direction = CAMERA
+    cam.fov = CAMERA_FOV
+    time.sleep(1.0)
+    plane = s.panels.map.plane
+    g = plane.grid
+    p = plane.to_scene(np.array([g.xs[i]]), np.array([g.ys[j]]))[0]
+    box = canvas_box(page)
+    x, y = project(s.client.camera, p, box["width"], box["height"])
+    assert 0 < x < box["width"] and 0 < y < box["height"], f"cell ({i}, {j}) is off the canvas at ({x:.0f}, {y:.0f})"
+    page.mouse.click(box["x"] + x, box["y"] + y)

@@ -18,7 +18,9 @@ import pytest
 from rpsp_explorer import export
 from rpsp_explorer.page import parse_link, share_url
 
-from .browser_support import new_page
+from tests._support import wait_job
+
+from .browser_support import new_page, new_session
 
 # ---- no browser ----------------------------------------------------------------------------------------
 
@@ -105,12 +107,8 @@ def run_sweep(api_url: str) -> tuple[str, list[dict]]:
     r = httpx.post(f"{api_url}/api/v1/jobs", json=body, timeout=30)
     assert r.status_code in (200, 201, 202), r.text
     job_id = r.json()["id"]
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        st = httpx.get(f"{api_url}/api/v1/jobs/{job_id}", timeout=30).json()
-        if st["status"] in ("succeeded", "failed", "cancelled"):
-            break
-        time.sleep(0.5)
+    with httpx.Client(base_url=api_url, timeout=30) as api:
+        st = wait_job(api, job_id, timeout=300, poll=0.5)
     assert st["status"] == "succeeded", st
     res = httpx.get(f"{api_url}/api/v1/jobs/{job_id}/result", timeout=30).json()
     front = [p for p in res["pareto"] if p.get("inv_volume") is not None]
@@ -135,10 +133,6 @@ def newest(explorer, before: set):
     return new[-1] if new else None
 
 
-def session_of(explorer, before: set):
-    return wait_for(lambda: newest(explorer, before), 120, "a new session")
-
-
 @pytest.mark.browser
 @pytest.mark.timeout(1200)
 def test_link_opens_design_and_downloads_hold_what_is_shown(browser, explorer, api_url, shots_dir):
@@ -149,7 +143,7 @@ def test_link_opens_design_and_downloads_hold_what_is_shown(browser, explorer, a
     try:
         before = set(explorer.sessions)
         page.goto(f"{explorer.url}/?a={a}&alpha={alpha}&job={job_id}")
-        session_of(explorer, before)
+        new_session(explorer, before)
 
         def opened():
             s = newest(explorer, before)
@@ -223,18 +217,18 @@ def test_link_opens_design_and_downloads_hold_what_is_shown(browser, explorer, a
 @pytest.mark.browser
 @pytest.mark.timeout(600)
 def test_malformed_link_is_announced_and_the_default_design_kept(browser, explorer):
-    ctx = browser.new_context(viewport={"width": 1400, "height": 900})
-    page = ctx.new_page()
+    page = new_page(browser)
     try:
         before = set(explorer.sessions)
         page.goto(f"{explorer.url}/?a=abc&alpha=0.5")
-        session_of(explorer, before)
+        new_session(explorer, before)
         page.get_by_text(re.compile(r"link field a: 'abc' is not a number")).first.wait_for(timeout=300_000)
         s = newest(explorer, before)
         assert (s.state.a, s.state.alpha) == (0.83, 0.46)
         assert any("link field a" in n for n in s.state.notices)
+        assert not page.console_errors, page.console_errors
     finally:
-        ctx.close()
+        page.context.close()
 
 
 def test_link_values_round_trip_through_share_url():

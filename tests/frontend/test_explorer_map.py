@@ -12,7 +12,6 @@ client raycasts the plane and sends the click's ray to Python, which finds the c
 from __future__ import annotations
 
 import math
-import socket
 import time
 
 import httpx
@@ -39,16 +38,9 @@ from rpsp_explorer.design_map import (
 from rpsp_explorer.map_jobs import MapSpec, levels_from_env
 from rpsp_explorer.panels.design import pm
 from rpsp_explorer.panels.map import cell_markdown
+from rpsp_explorer.testing import free_port
 
-from .browser_support import new_page, new_session
-from .browser_support import canvas_box as _canvas_box
-from .browser_support import project as _project
-
-
-def free_port() -> int:
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        return sk.getsockname()[1]
+from .browser_support import click_cell, new_page, new_session
 
 # the core's sentences (rpsp.objectives.evaluate._evaluate_grid), as the API's sweep rows carry them
 KCI_REASON = "kci: largest KCI over poses meeting every other constraint is 0.02491 < kci_min 0.05"
@@ -184,6 +176,13 @@ def test_plane_turns_a_ray_into_the_cell_under_it():
         assert plane.cell_of_ray(cam, corner - cam) is None
         assert plane.cell_of_ray(cam, cam - corner) is None  # pointing away
         plane.mark([{"a": a[1], "alpha": al[2]}], [{"a": 0.83, "alpha": 0.46}], (0.83, 0.46))
+        # the front's and Table I's designs and the selected one's ring are on the scene, where they belong
+        marks = plane._marks
+        assert set(marks) == {"front", "table_i", "selected"} and marks["selected"].visible
+        np.testing.assert_allclose(marks["front"].batched_positions,
+                                   plane.to_scene(np.array([a[1]]), np.array([al[2]])), atol=1e-6)
+        np.testing.assert_allclose(marks["selected"].position,
+                                   plane.to_scene(np.array([0.83]), np.array([0.46]))[0], atol=1e-6)
         assert plane.tick_texts and "0.5" in plane.tick_texts and "1" in plane.tick_texts
     finally:
         server.stop()
@@ -242,21 +241,6 @@ def page(browser, explorer):
     pg.context.close()
 
 
-def _click_cell(page, s, i: int, j: int) -> None:
-    """Click cell (i, j)'s centre on the map plane with the mouse, the camera put back where it starts."""
-    from rpsp_explorer.session import CAMERA, CAMERA_FOV
-    cam = s.client.camera
-    cam.position, cam.look_at, cam.up_direction = CAMERA
-    cam.fov = CAMERA_FOV
-    time.sleep(1.0)
-    g = s.panels.map.plane.grid
-    p = s.panels.map.plane.to_scene(np.array([g.xs[i]]), np.array([g.ys[j]]))[0]
-    box = _canvas_box(page)
-    x, y = _project(s.client.camera, p, box["width"], box["height"])
-    assert 0 < x < box["width"] and 0 < y < box["height"], f"cell ({i}, {j}) is off the canvas at ({x:.0f}, {y:.0f})"
-    page.mouse.click(box["x"] + x, box["y"] + y)
-
-
 def _open_map_tab(page):
     # a starved renderer on a loaded 2-core machine takes long to report the tab "stable"
     page.get_by_role("tab", name="Map").click(timeout=120_000)
@@ -307,7 +291,7 @@ def test_clicking_the_map_selects_the_design_under_the_click(page, explorer, sho
     for i, j in (feasible[len(feasible) // 2], empty[len(empty) // 2]):
         row = g.rows[i][j]
         t0 = time.time()
-        _click_cell(page, s, i, j)
+        click_cell(page, s, i, j)
         deadline = time.time() + 20
         while time.time() < deadline and (st.a, st.alpha) != (row["a"], row["alpha"]):
             time.sleep(0.05)

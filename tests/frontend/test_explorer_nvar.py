@@ -22,9 +22,9 @@ from rpsp_explorer.design_map import MapGrid, axis_label
 from rpsp_explorer.map_jobs import MapSpec
 from rpsp_explorer.panels.map import cell_markdown
 
-from .browser_support import new_page
-from .browser_support import canvas_box as _canvas_box
-from .browser_support import project as _project
+from tests._support import wait_job
+
+from .browser_support import click_cell, new_page, new_session
 
 BOUNDS = {"a": (0.6, 1.2), "alpha": (0.2, 1.2), "s_max": (2.1, 2.5)}
 
@@ -140,9 +140,9 @@ def test_map_of_two_job_variables_click_and_variable_slider(browser, explorer, a
     assert sorted(body["variables"]) == ["a", "alpha", "s_max"]
     job_id = httpx.post(f"{api_url}/api/v1/jobs", json=body, timeout=60).json()["id"]
     explorer.shared.register_job(job_id, body)
-    _wait(lambda: httpx.get(f"{api_url}/api/v1/jobs/{job_id}", timeout=30).json()["status"]
-          in ("succeeded", "failed", "cancelled"), 400, "the N-variable job", step=1.0)
-    assert httpx.get(f"{api_url}/api/v1/jobs/{job_id}", timeout=30).json()["status"] == "succeeded"
+    with httpx.Client(base_url=api_url, timeout=30) as api:
+        job = wait_job(api, job_id, timeout=400, poll=1.0)
+    assert job["status"] == "succeeded", job
 
     page = new_page(browser)
     ctx, errors = page.context, page.console_errors
@@ -150,8 +150,7 @@ def test_map_of_two_job_variables_click_and_variable_slider(browser, explorer, a
     try:
         before = set(explorer.sessions)
         page.goto(explorer.url)
-        s = _wait(lambda: next((v for k, v in list(explorer.sessions.items()) if k not in before), None), 120,
-                  "a session for the page")
+        s = new_session(explorer, before)
         st = s.state
         spec = s.panels.spec  # waits for the tabs built after the first frame
         _wait(lambda: spec.space is not None, 180, "the Spec tab's design space")
@@ -218,16 +217,8 @@ def test_map_of_two_job_variables_click_and_variable_slider(browser, explorer, a
                  if g.classes[i, j] == "feasible" and abs(g.ys[j] - v["s_max"]) > dy]
         assert cells, f"no feasible cell away from s_max = {v['s_max']}: {g.counts()}"
         i, j = cells[len(cells) // 2]
-        from rpsp_explorer.session import CAMERA, CAMERA_FOV
-        cam = s.client.camera
-        cam.position, cam.look_at, cam.up_direction = CAMERA
-        cam.fov = CAMERA_FOV
-        time.sleep(1.0)
-        pt = mp.plane.to_scene(np.array([g.xs[i]]), np.array([g.ys[j]]))[0]
-        box = _canvas_box(page)
-        x, y = _project(s.client.camera, pt, box["width"], box["height"])
-        assert 0 < x < box["width"] and 0 < y < box["height"], (x, y)
-        page.mouse.click(box["x"] + x, box["y"] + y)
+        assert mp.plane.grid is g  # click_cell clicks the cells of the plane's grid
+        click_cell(page, s, i, j)
         _wait(lambda: mp.picked is not None and mp.picked[:2] == (i, j), 30, f"the click on cell ({i}, {j})")
         _wait(lambda: st.design_params.get("s_max") == float(g.ys[j]), 30, "the cell's design selected")
         assert abs(st.design_params["s_max"] - g.ys[j]) <= dy / 2 + 1e-12  # within one cell: the cell's own
@@ -283,6 +274,9 @@ def test_map_of_two_job_variables_click_and_variable_slider(browser, explorer, a
         assert st.design()["params"]["s_max"] == s_end
         if want.get("volume") is not None:
             assert float(v1.split("±")[0]) == pytest.approx(want["volume"], abs=6e-5)
+        else:  # an empty workspace: the panel's placeholder (fmt of None) and the reason in its heading
+            assert v1 == "—" and want.get("empty"), (v1, want)
+            assert "empty workspace" in page.evaluate("() => document.body.innerText")
         print(f"[measure] s_max slider dragged {s_before:.4g} → {s_end:.4g} ({len(rebuilt)} redraws): standard "
               f"V_T on the page {changed:.2f} s after the drag began")
         page.screenshot(path=str(shots_dir / "nvar_02_slider.png"))
